@@ -1,0 +1,151 @@
+"""B-spline kernels: basis functions, curves and tensor-product surfaces.
+
+Notation follows Piegl & Tiller, *The NURBS Book* (2nd ed.): a degree-``p`` basis on a
+knot vector ``U = (u_0, ..., u_{n+p})`` has ``n`` functions ``N_{i,p}``.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+
+def _safe_div(num: Array, den: Array) -> Array:
+    """``num / den`` with the NURBS-Book convention ``0/0 = 0`` (repeated knots)."""
+    ok = den != 0
+    return jnp.where(ok, num / jnp.where(ok, den, 1.0), 0.0)
+
+
+def find_span(knots: Float[Array, " m"], degree: int, t: Float[Array, "..."]) -> Array:
+    """Knot span index of ``t`` (A2.1), by ``searchsorted`` and a clip.
+
+    ``t`` equal to the last knot falls into the last non-empty span, as in A2.1.
+    """
+    n = knots.shape[0] - degree - 1
+    span = jnp.searchsorted(knots, t, side="right") - 1
+    return jnp.clip(span, degree, n - 1)
+
+
+def basis(
+    knots: Float[ArrayLike, " m"], degree: int, t: Float[ArrayLike, "..."], deriv: int = 0
+) -> Float[Array, "... n"]:
+    """All ``n`` basis functions ``N_{i,p}`` (or their ``deriv``-th derivatives) at ``t``.
+
+    Cox–de Boor recursion (NURBS Book Eq. 2.5) vectorised over every function at once,
+    started from the span found by A2.1; derivatives by Eq. 2.9 applied ``deriv`` times.
+    ``degree`` and ``deriv`` are static Python ints, so the recursion unrolls.
+    """
+    knots = jnp.asarray(knots)
+    t = jnp.asarray(t, dtype=knots.dtype)
+    if not isinstance(degree, int) or degree < 0:
+        raise ValueError(f"degree must be a non-negative int, got {degree!r}")
+    if deriv > degree:
+        return jnp.zeros(t.shape + (knots.shape[0] - degree - 1,), knots.dtype)
+    m = knots.shape[0]
+    span = find_span(knots, degree, t)
+    big_n = jax.nn.one_hot(span, m - 1, dtype=knots.dtype)  # degree 0, shape (..., m-1)
+    tt = t[..., None]
+    for d in range(1, degree - deriv + 1):
+        left = _safe_div(tt - knots[: m - d - 1], knots[d : m - 1] - knots[: m - d - 1])
+        right = _safe_div(knots[d + 1 :] - tt, knots[d + 1 :] - knots[1 : m - d])
+        big_n = left * big_n[..., :-1] + right * big_n[..., 1:]
+    for d in range(degree - deriv + 1, degree + 1):
+        a = _safe_div(jnp.asarray(d, knots.dtype), knots[d : m - 1] - knots[: m - d - 1])
+        b = _safe_div(jnp.asarray(d, knots.dtype), knots[d + 1 :] - knots[1 : m - d])
+        big_n = a * big_n[..., :-1] - b * big_n[..., 1:]
+    return big_n
+
+
+def clamped_uniform_knots(n_ctrl: int, degree: int) -> np.ndarray:
+    """Clamped knot vector on [0, 1] with uniformly spaced interior knots."""
+    if n_ctrl < degree + 1:
+        raise ValueError(
+            f"n_ctrl must be at least degree + 1 = {degree + 1}, got n_ctrl={n_ctrl}"
+        )
+    interior = np.linspace(0.0, 1.0, n_ctrl - degree + 1)[1:-1]
+    return np.concatenate([np.zeros(degree + 1), interior, np.ones(degree + 1)])
+
+
+def averaged_knots(params: Float[Array, " n"], degree: int) -> Float[Array, " m"]:
+    """Clamped knots by averaging the parameters (NURBS Book Eq. 9.8), for interpolation."""
+    n = params.shape[0]
+    inner = [jnp.mean(params[j : j + degree]) for j in range(1, n - degree)]
+    zeros = jnp.zeros(degree + 1, params.dtype)
+    ones = jnp.ones(degree + 1, params.dtype)
+    if inner:
+        return jnp.concatenate([zeros, jnp.stack(inner), ones])
+    return jnp.concatenate([zeros, ones])
+
+
+class BSplineCurve(eqx.Module):
+    """A non-rational B-spline curve ``C(t) = Σ N_{i,p}(t) P_i`` (NURBS Book Eq. 3.1)."""
+
+    control_points: Float[Array, "n dim"] = eqx.field(converter=jnp.asarray)
+    knots: Float[Array, " m"] = eqx.field(converter=jnp.asarray)
+    degree: int = eqx.field(static=True)
+
+    def __check_init__(self):
+        n, m = self.control_points.shape[-2], self.knots.shape[-1]
+        if m != n + self.degree + 1:
+            raise ValueError(
+                f"knots must have n_ctrl + degree + 1 = {n + self.degree + 1} entries, got {m}"
+            )
+
+    def evaluate(self, t: Float[ArrayLike, "..."], deriv: int = 0) -> Float[Array, "... dim"]:
+        """Point (or ``deriv``-th derivative) at parameters ``t``."""
+        return basis(self.knots, self.degree, t, deriv) @ self.control_points
+
+
+class BSplineSurface(eqx.Module):
+    """Tensor-product B-spline surface ``S(u, v) = Σ_i Σ_j N_i(u) M_j(v) P_ij``.
+
+    **Arguments:**
+
+    - `control_points`: shape ``(n_u, n_v, 3)`` in (x, y, z).
+    - `knots_u`, `knots_v`: clamped knot vectors on [0, 1] of lengths
+      ``n_u + degree_u + 1`` and ``n_v + degree_v + 1``.
+    - `degree_u`, `degree_v`: static Python ints.
+
+    For hulls, ``u`` runs along a station (keel to deck) and ``v`` along the length
+    (aft to fore); the surface is the starboard side (y ≥ 0) of a symmetric hull.
+    """
+
+    control_points: Float[Array, "n_u n_v 3"] = eqx.field(converter=jnp.asarray)
+    knots_u: Float[Array, " mu"] = eqx.field(converter=jnp.asarray)
+    knots_v: Float[Array, " mv"] = eqx.field(converter=jnp.asarray)
+    degree_u: int = eqx.field(static=True)
+    degree_v: int = eqx.field(static=True)
+
+    def __check_init__(self):
+        shape = self.control_points.shape
+        if len(shape) != 3 or shape[-1] != 3:
+            raise ValueError(f"control_points must have shape (n_u, n_v, 3), got {shape}")
+        n_u, n_v = shape[0], shape[1]
+        for name, knots, n, p in (
+            ("knots_u", self.knots_u, n_u, self.degree_u),
+            ("knots_v", self.knots_v, n_v, self.degree_v),
+        ):
+            if knots.shape[-1] != n + p + 1:
+                raise ValueError(
+                    f"{name} must have {n + p + 1} entries (n + degree + 1), got {knots.shape[-1]}"
+                )
+
+    def evaluate(
+        self,
+        u: Float[ArrayLike, "..."],
+        v: Float[ArrayLike, "..."],
+        du: int = 0,
+        dv: int = 0,
+    ) -> Float[Array, "... 3"]:
+        """Point or partial derivative ``∂^(du+dv) S / ∂u^du ∂v^dv`` at broadcast ``(u, v)``."""
+        u, v = jnp.broadcast_arrays(jnp.asarray(u, float), jnp.asarray(v, float))
+        nu = basis(self.knots_u, self.degree_u, u, du)
+        nv = basis(self.knots_v, self.degree_v, v, dv)
+        return jnp.einsum("...i,...j,ijk->...k", nu, nv, self.control_points)
+
+    def normal(self, u: Float[ArrayLike, "..."], v: Float[ArrayLike, "..."]) -> Float[Array, "... 3"]:
+        """Unnormalised normal ``S_u × S_v``."""
+        return jnp.cross(self.evaluate(u, v, du=1), self.evaluate(u, v, dv=1))

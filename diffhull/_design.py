@@ -1,0 +1,229 @@
+"""One call: parameters → SAC → waterline → stations → fits → lofted surface."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from ._bspline import BSplineSurface
+from ._errors import STATUS, DesignError, ParameterError
+from ._fit import StationFits, fit_stations
+from ._loft import loft
+from ._params import PROFILE_FIELDS, SCALAR_FIELDS, DesignOptions, HullParameters
+from ._sac import SAC, solve_sac
+from ._stations import Stations, build_stations
+from ._waterline import Waterline, solve_waterline
+
+
+class Hull(eqx.Module):
+    """A designed hull: every stage's result, the surface, and a status code."""
+
+    params: HullParameters
+    sac: SAC
+    waterline: Waterline
+    stations: Stations
+    fits: StationFits
+    surface: BSplineSurface
+    station_v: Float[Array, " n_st"]
+    """Surface parameter v of each station: ``surface.evaluate(u, station_v[i])`` is station i."""
+    status: Int[Array, ""]
+    """`STATUS` code, 0 when every stage succeeded."""
+
+    @property
+    def max_fit_distance(self) -> Float[Array, ""]:
+        return jnp.max(self.fits.max_distance, axis=-1)
+
+
+def _inputs_finite(params: HullParameters) -> Array:
+    leaves = jax.tree_util.tree_leaves(params)
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
+
+
+def _design(params: HullParameters, options: DesignOptions) -> Hull:
+    sac = solve_sac(params, options)
+    wl = solve_waterline(params, options)
+    stations = build_stations(params, sac, wl, options)
+    fits = fit_stations(stations, options)
+    surface, v = loft(fits, options.loft_degree)
+    status = jnp.select(
+        [
+            ~_inputs_finite(params),
+            ~sac.converged,
+            ~sac.realistic,
+            ~wl.converged,
+            ~wl.realistic,
+            ~jnp.all(stations.feasible),
+            ~jnp.all(fits.within_tolerance),
+            ~jnp.all(jnp.isfinite(surface.control_points)),
+        ],
+        [
+            STATUS.invalid_input,
+            STATUS.sac_not_converged,
+            STATUS.sac_unrealistic,
+            STATUS.waterline_not_converged,
+            STATUS.waterline_unrealistic,
+            STATUS.station_infeasible,
+            STATUS.fit_tolerance,
+            STATUS.loft_failed,
+        ],
+        STATUS.successful,
+    )
+    return Hull(params, sac, wl, stations, fits, surface, v, status)
+
+
+_design_jit = eqx.filter_jit(_design)
+
+
+def _is_traced(tree) -> bool:
+    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(tree))
+
+
+def _fmt(params: HullParameters, names) -> str:
+    return ", ".join(f"{n}={float(getattr(params, n)):.6g}" for n in names)
+
+
+def _eager_error(hull: Hull, options: DesignOptions) -> DesignError:
+    code = int(hull.status)
+    p = hull.params
+    cls = STATUS.errors[code]
+    if code == STATUS.invalid_input:
+        bad = [
+            name
+            for name in SCALAR_FIELDS + PROFILE_FIELDS
+            if not all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree_util.tree_leaves(getattr(p, name)))
+        ]
+        return cls(f"non-finite (NaN or inf) parameter(s): {', '.join(bad)}; all must be finite")
+    if code in (STATUS.sac_not_converged, STATUS.sac_unrealistic):
+        cp = np.asarray(hull.sac.control_points)
+        names = ("displacement", "lcb", "x_max", "sac_angle_aft", "sac_angle_fore", "lwl",
+                 "sac_area_aft", "sac_area_fore")
+        what = "did not converge" if code == STATUS.sac_not_converged else "has no realistic root"
+        return cls(
+            f"SAC {what} for {_fmt(p, names)}; reached control polygon x={np.round(cp[:, 0], 4).tolist()}, "
+            f"area={np.round(cp[:, 1], 4).tolist()}, residual={np.asarray(hull.sac.residual).tolist()} "
+            f"(a ship-like SAC needs x increasing inside [0, lwl] and areas >= 0)"
+        )
+    if code in (STATUS.waterline_not_converged, STATUS.waterline_unrealistic):
+        cp = np.asarray(hull.waterline.control_points)
+        names = ("awp", "lcf", "wl_angle_aft", "wl_angle_fore", "lwl", "wl_halfbreadth_aft",
+                 "wl_halfbreadth_fore")
+        what = "did not converge" if code == STATUS.waterline_not_converged else "has no realistic root"
+        return cls(
+            f"waterline {what} for {_fmt(p, names)}; reached control polygon x={np.round(cp[:, 0], 4).tolist()}, "
+            f"half-breadth={np.round(cp[:, 1], 4).tolist()}, residual={np.asarray(hull.waterline.residual).tolist()} "
+            f"(a ship-like waterline needs x increasing inside [0, lwl] and half-breadths >= 0)"
+        )
+    if code == STATUS.station_infeasible:
+        st = hull.stations
+        lines = []
+        reasons = {
+            1: "needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0): lower deadrise_angle or change "
+               "the area/breadth/draught",
+            2: "needs T_n > k*B/2 (the dead-rise line must stay below the waterline)",
+            3: "the above-water tangents (at the waterline and deck_angle at the deck) do not "
+               "meet between C1 and C2",
+            4: "the deck (deckline_height) must be above the waterline (draught)",
+            5: "a station with zero waterline breadth must have zero area",
+            6: "station points are not finite",
+        }
+        for i in np.nonzero(np.asarray(st.problem))[0]:
+            prob = int(st.problem[i])
+            lines.append(
+                f"station {i} at x={float(st.x[i]):.4g} m (S={float(st.area[i]):.4g} m^2, "
+                f"B={2 * float(st.halfbreadth[i]):.4g} m, T_n={float(st.local_draught[i]):.4g} m, "
+                f"deadrise_angle={np.degrees(np.arctan(float(st.k[i]))):.4g} deg, "
+                f"deckline_height={float(st.deck[i, 1]):.4g} m): {reasons[prob]}"
+            )
+        return cls("infeasible stations:\n  " + "\n  ".join(lines))
+    if code == STATUS.fit_tolerance:
+        md = np.asarray(hull.fits.max_distance)
+        worst = int(np.argmax(md))
+        return cls(
+            f"station fit misses options.tolerance={options.tolerance} m with options.n_ctrl="
+            f"{options.n_ctrl}, options.fit_degree={options.fit_degree}: largest distance "
+            f"{md[worst]:.4g} m at station {worst} (x={float(hull.stations.x[worst]):.4g} m); "
+            f"raise n_ctrl (diffhull.choose_n_ctrl finds the smallest that meets it)"
+        )
+    return cls(STATUS.messages[code])
+
+
+def design(
+    params: HullParameters, options: DesignOptions | None = None, *, throw: bool = True
+) -> Hull:
+    """Design a hull from its Table 1 parameters (Sections 3.1–3.5).
+
+    **Arguments:**
+
+    - `params`: a `HullParameters`.
+    - `options`: a `DesignOptions` (static sizes); defaults to `DesignOptions()`.
+    - `throw`: raise on failure. Called eagerly, a `DesignError` subclass naming the
+      parameters and values; under `jax.jit` / `jax.vmap`, through `eqx.error_if`.
+      With `throw=False` the `Hull` carries its `status` code instead.
+
+    **Returns:** a `Hull`.
+    """
+    if options is None:
+        options = DesignOptions()
+    if not isinstance(params, HullParameters):
+        raise TypeError(f"params must be a HullParameters, got {type(params).__name__}")
+    traced = _is_traced(params)
+    if not traced:
+        for name in SCALAR_FIELDS:
+            if np.ndim(getattr(params, name)) != 0:
+                raise ValueError(
+                    f"params.{name} must be a scalar, got shape {np.shape(getattr(params, name))}; "
+                    "use jax.vmap for batches"
+                )
+    hull = _design_jit(params, options)
+    if not throw:
+        return hull
+    if not traced:
+        if int(hull.status) != STATUS.successful:
+            raise _eager_error(hull, options)
+        return hull
+    checked = eqx.branched_error_if(
+        hull.surface.control_points,
+        hull.status != STATUS.successful,
+        hull.status,
+        STATUS.messages,
+    )
+    return eqx.tree_at(lambda h: h.surface.control_points, hull, checked)
+
+
+def choose_n_ctrl(
+    params: HullParameters,
+    options: DesignOptions | None = None,
+    *,
+    max_ctrl: int = 24,
+) -> int:
+    """Smallest ``n_ctrl`` whose fitted stations all meet ``options.tolerance`` (Sec. 3.4).
+
+    The paper raises the number of control points until the tolerance holds; this does
+    that eagerly (not under jit), from ``max(4, fit_degree + 1)`` up to ``max_ctrl``.
+    Raises `FitError` if none does, and the stage's `DesignError` if the design fails
+    for another reason.
+    """
+    from ._errors import FitError
+
+    if options is None:
+        options = DesignOptions()
+    start = max(4, options.fit_degree + 1)
+    best = None
+    for n in range(start, max_ctrl + 1):
+        opts = dataclasses.replace(options, n_ctrl=n)
+        hull = design(params, opts, throw=False)
+        code = int(hull.status)
+        if code == STATUS.successful:
+            return n
+        if code != STATUS.fit_tolerance:
+            raise _eager_error(hull, opts)
+        best = float(jnp.max(hull.fits.max_distance))
+    raise FitError(
+        f"no n_ctrl in [{start}, {max_ctrl}] meets options.tolerance={options.tolerance} m "
+        f"(largest distance {best:.4g} m with n_ctrl={max_ctrl}); raise max_ctrl or the tolerance"
+    )

@@ -1,0 +1,72 @@
+"""Errors and per-design status codes."""
+
+from __future__ import annotations
+
+
+class DesignError(ValueError):
+    """A design that cannot be built; the message names the parameters and values."""
+
+
+class ParameterError(DesignError):
+    """An input parameter is not finite or out of its allowed range."""
+
+
+class SACError(DesignError):
+    """The SAC system (Sec. 3.1) has no realistic root from the starting point."""
+
+
+class WaterlineError(DesignError):
+    """The waterline system (Sec. 3.2) has no realistic root from the starting point."""
+
+
+class StationError(DesignError):
+    """A station (Sec. 3.3) cannot meet its area, breadth and angles."""
+
+
+class FitError(DesignError):
+    """A fitted station (Sec. 3.4) misses the distance tolerance."""
+
+
+class LoftError(DesignError):
+    """The loft (Sec. 3.5) produced a non-finite surface."""
+
+
+class STATUS:
+    """Integer status codes carried by every `Hull` (``hull.status``), as in ``optx.RESULTS``."""
+
+    successful = 0
+    invalid_input = 1
+    sac_not_converged = 2
+    sac_unrealistic = 3
+    waterline_not_converged = 4
+    waterline_unrealistic = 5
+    station_infeasible = 6
+    fit_tolerance = 7
+    loft_failed = 8
+
+    messages: tuple[str, ...] = (
+        "successful",
+        "a parameter is NaN or infinite",
+        "the SAC Newton solve did not converge (displacement, lcb, x_max, sac angles, lwl)",
+        "the SAC root is not a ship shape: control points outside [0, lwl], not increasing, "
+        "or negative areas (displacement, lcb, x_max, sac angles, sac end areas)",
+        "the waterline Newton solve did not converge (awp, lcf, wl angles, lwl)",
+        "the waterline root is not a ship shape: control points outside [0, lwl], not "
+        "increasing, or negative half-breadths (awp, lcf, wl angles, wl end half-breadths)",
+        "a station is infeasible: q <= 0, T_n <= k*B/2, deck below the waterline, or the "
+        "above-water tangents do not meet (centreline, deadrise_angle, deckline, deck_angle)",
+        "a fitted station misses options.tolerance; raise options.n_ctrl (see choose_n_ctrl)",
+        "the lofted surface is not finite",
+    )
+
+    errors: tuple[type[DesignError], ...] = (
+        DesignError,
+        ParameterError,
+        SACError,
+        SACError,
+        WaterlineError,
+        WaterlineError,
+        StationError,
+        FitError,
+        LoftError,
+    )

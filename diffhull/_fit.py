@@ -1,0 +1,133 @@
+"""Constrained least-squares B-spline fit of each station (Sec. 3.4)."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+from jaxtyping import Array, Float
+
+from ._bspline import basis, clamped_uniform_knots
+from ._params import DesignOptions
+from ._stations import Stations
+
+
+class StationFits(eqx.Module):
+    """Fitted stations: degree-p B-splines on one shared clamped uniform knot vector."""
+
+    control_points: Float[Array, "n_st n_ctrl 3"]
+    """Control points in (x, y, z); x is the station's own x."""
+    knots: Float[Array, " m"]
+    degree: int = eqx.field(static=True)
+    params: Float[Array, "n_st n_pts"]
+    """Foot-point parameter of every sample on its fitted curve."""
+    distances: Float[Array, "n_st n_pts"]
+    """Sample-to-curve distance, m."""
+    max_distance: Float[Array, " n_st"]
+    tolerance: float = eqx.field(static=True)
+
+    @property
+    def within_tolerance(self) -> Array:
+        return self.max_distance <= self.tolerance
+
+
+def centripetal(points: Float[Array, "n 2"]) -> Float[Array, " n"]:
+    """Centripetal parameters ``Δt ∝ |ΔQ|^(1/2)`` (NURBS Book Eq. 9.6 with exponent ½)."""
+    d2 = jnp.sum(jnp.diff(points, axis=0) ** 2, -1)
+    pos = d2 > 0
+    step = jnp.where(pos, jnp.where(pos, d2, 1.0) ** 0.25, 0.0)
+    c = jnp.concatenate([jnp.zeros(1, points.dtype), jnp.cumsum(step)])
+    return c / c[-1]
+
+
+def _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl):
+    """Least squares with exact end points and end tangent directions (P&T §9.4.2).
+
+    The first and last control points are the end samples; the second and the
+    second-to-last lie on the imposed tangent lines, ``P1 = Q0 + α·d0`` and
+    ``P_{N−1} = Q_n − γ·d1``. The unknowns (α, γ, P2 … P_{N−2}) solve the reduced
+    linear least-squares problem by QR (``lineax``), never the normal equations.
+    """
+    a = basis(knots, degree, t)  # (n_pts, n_ctrl)
+    q0, qn = points[0], points[-1]
+    rhs = points - (a[:, :2].sum(-1, keepdims=True) * q0) - (a[:, -2:].sum(-1, keepdims=True) * qn)
+    n_int = n_ctrl - 4
+    col_a = a[:, 1:2] * d0[None]  # (n_pts, 2)
+    col_g = -a[:, -2:-1] * d1[None]
+    inner = a[:, 2 : n_ctrl - 2]  # (n_pts, n_int)
+    eye2 = jnp.eye(2, dtype=points.dtype)
+    cols_p = jnp.einsum("ji,ab->jaib", inner, eye2).reshape(points.shape[0], 2, 2 * n_int)
+    mat = jnp.concatenate([col_a[..., None], col_g[..., None], cols_p], axis=-1)
+    mat = mat.reshape(2 * points.shape[0], 2 + 2 * n_int)
+    sol = lx.linear_solve(lx.MatrixLinearOperator(mat), rhs.reshape(-1), lx.QR(), throw=False)
+    z = sol.value
+    alpha, gamma = z[0], z[1]
+    interior = z[2:].reshape(n_int, 2)
+    return jnp.concatenate(
+        [q0[None], (q0 + alpha * d0)[None], interior, (qn - gamma * d1)[None], qn[None]], axis=0
+    )
+
+
+def _project(t, points, ctrl, knots, degree, steps):
+    """Newton on ``(C(t) − Q)·C'(t) = 0`` per sample (Eq. 20), end samples held at 0 and 1."""
+
+    def newton(_, t):
+        c = basis(knots, degree, t) @ ctrl
+        c1 = basis(knots, degree, t, 1) @ ctrl
+        c2 = basis(knots, degree, t, 2) @ ctrl
+        r = c - points
+        f = jnp.sum(r * c1, -1)
+        df = jnp.sum(c1 * c1, -1) + jnp.sum(r * c2, -1)
+        step = jnp.where(df > 0, f / jnp.where(df > 0, df, 1.0), 0.0)
+        return jnp.clip(t - step, 0.0, 1.0)
+
+    t = jax.lax.fori_loop(0, steps, newton, t)
+    return t.at[0].set(0.0).at[-1].set(1.0)
+
+
+def fit_station(points, d0, d1, knots, degree: int, n_ctrl: int, options: DesignOptions):
+    """One station: centripetal start, then ``fit_iterations`` sweeps of project-and-refit.
+
+    The sweeps are unrolled for a fixed count (a ``fori_loop``), so the fit is a smooth
+    function of the samples and reverse- and forward-mode AD differentiate it exactly
+    as computed; the iteration is a contraction near its fixed point, so these
+    derivatives converge to those of the converged fit.
+    """
+    t = centripetal(points)
+
+    def sweep(_, t):
+        ctrl = _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl)
+        return _project(t, points, ctrl, knots, degree, options.projection_steps)
+
+    t = jax.lax.fori_loop(0, options.fit_iterations, sweep, t)
+    ctrl = _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl)
+    t = _project(t, points, ctrl, knots, degree, options.projection_steps)
+    r = basis(knots, degree, t) @ ctrl - points
+    dist = jnp.sqrt(jnp.sum(r**2, -1) + 1e-300)
+    return ctrl, t, dist
+
+
+def fit_stations(stations: Stations, options: DesignOptions) -> StationFits:
+    """Fit every station with the same degree, control-point count and knots (Sec. 3.4)."""
+    degree, n_ctrl = options.fit_degree, options.n_ctrl
+    knots = clamped_uniform_knots(n_ctrl, degree)
+    fit = jax.vmap(lambda q, a, b: fit_station(q, a, b, knots, degree, n_ctrl, options))
+    ctrl2, t, dist = fit(stations.points, stations.tangent_keel, stations.tangent_deck)
+    x = jnp.broadcast_to(stations.x[:, None, None], ctrl2.shape[:2] + (1,))
+    ctrl = jnp.concatenate([x, ctrl2], axis=-1)
+    return StationFits(
+        control_points=ctrl,
+        knots=jnp.asarray(knots),
+        degree=degree,
+        params=t,
+        distances=dist,
+        max_distance=jnp.max(dist, axis=-1),
+        tolerance=float(options.tolerance),
+    )
+
+
+def station_curve_points(fits: StationFits, t) -> Float[Array, "n_st ... 3"]:
+    """Evaluate every fitted station at parameters ``t``."""
+    return jnp.einsum("...i,sik->s...k", basis(fits.knots, fits.degree, t), fits.control_points)
+

@@ -1,0 +1,158 @@
+"""Analytic stations (Sec. 3.3): Jorde's curve under water, a quadratic Bézier above."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float
+
+from ._curves import param_at_x
+from ._params import DesignOptions, HullParameters
+from ._sac import SAC, SAC_DEGREE, SAC_KNOTS
+from ._waterline import WL_DEGREE, WL_KNOTS, Waterline
+
+
+class Stations(eqx.Module):
+    """Analytic stations, one row per station (``n_st = options.n_stations``).
+
+    Heights ``z`` are above the baseline; the underwater part is, relative to the keel,
+    ``z − z_k = k·y + p·y^q`` for ``0 ≤ y ≤ b`` (Eq. 17) with ``b = B/2``.
+    """
+
+    x: Float[Array, " n_st"]
+    area: Float[Array, " n_st"]
+    """S(x) from the SAC, full (both sides) underwater area, m²."""
+    halfbreadth: Float[Array, " n_st"]
+    """b(x) = B(x)/2 from the waterline, m."""
+    keel_z: Float[Array, " n_st"]
+    local_draught: Float[Array, " n_st"]
+    k: Float[Array, " n_st"]
+    p: Float[Array, " n_st"]
+    q: Float[Array, " n_st"]
+    deck: Float[Array, "n_st 2"]
+    """Deck point C2 as (y, z)."""
+    bezier_mid: Float[Array, "n_st 2"]
+    """Middle control point of the above-water quadratic Bézier."""
+    points: Float[Array, "n_st n_pts 2"]
+    """Samples (y, z): ``n_samples_under`` on Eq. (17) from the keel, then ``n_samples_above``
+    on the Bézier from C1 (waterline) to C2 (deck)."""
+    tangent_keel: Float[Array, "n_st 2"]
+    tangent_deck: Float[Array, "n_st 2"]
+    degenerate: Bool[Array, " n_st"]
+    """True at a station with zero waterline breadth (a closed bow or stern): the stem."""
+    feasible: Bool[Array, " n_st"]
+    problem: Array
+    """Per station: 0 feasible, 1 q ≤ 0 or 4S ≤ k·B² or 4·T_n·B − 4S − k·B² ≤ 0,
+    2 T_n ≤ k·B/2, 3 tangents above water do not meet between C1 and C2,
+    4 deck not above the waterline, 5 area without breadth, 6 not finite."""
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def station_offsets(sac: SAC, wl: Waterline, x: Float[Array, " n"]):
+    """S(x) and b(x) by solving X(t) = x on the SAC and waterline (Sec. 3.3)."""
+    ts = param_at_x(sac.control_points, SAC_KNOTS, SAC_DEGREE, x)
+    tw = param_at_x(wl.control_points, WL_KNOTS, WL_DEGREE, x)
+    return sac.evaluate(ts)[..., 1], wl.evaluate(tw)[..., 1]
+
+
+def build_stations(
+    p: HullParameters, sac: SAC, wl: Waterline, options: DesignOptions
+) -> Stations:
+    """Stations at ``n_stations`` evenly spaced x in [0, LWL] (Sec. 3.3)."""
+    n = options.n_stations
+    x = p.lwl * jnp.linspace(0.0, 1.0, n)
+    area, b = station_offsets(sac, wl, x)
+    zk = p.centreline(x)
+    tn = p.draught - zk
+    k = jnp.tan(jnp.deg2rad(p.deadrise_angle(x)))
+    yd, zd = p.deckline_halfbreadth(x), p.deckline_height(x)
+    delta = jnp.deg2rad(p.deck_angle(x))
+    scale = jnp.maximum(p.lwl, 1.0)
+
+    degenerate = b <= 1e-9 * scale
+    b_s = jnp.where(degenerate, 1.0, b)
+    s_s = jnp.where(degenerate, 1.0, area)
+    num = s_s - k * b_s**2  # q = (4S − k·B²)/(4·T_n·B − 4S − k·B²), with B = 2b
+    den = 2 * tn * b_s - s_s - k * b_s**2
+    q_ok = (num > 0) & (den > 0)
+    q = jnp.where(degenerate, 1.0, jnp.where(q_ok, num / jnp.where(q_ok, den, 1.0), 1.0))
+    head = tn - k * b  # T_n − k·B/2, the height the power term must climb
+    head_ok = head > 0
+    pp = jnp.where(degenerate, 0.0, jnp.where(head_ok, head, 1.0) / b_s**q)
+
+    # underwater samples y = s·b, s ∈ [0, 1): z − z_k = k·s·b + (T_n − k·b)·s^q
+    nu, na = options.n_samples_under, options.n_samples_above
+    s = jnp.linspace(0.0, 1.0, nu + 1)[:-1]
+    s_pow = jnp.where(s[None] > 0, jnp.where(s[None] > 0, s[None], 1.0) ** q[:, None], 0.0)
+    y_under = s[None] * b[:, None]
+    z_under = zk[:, None] + k[:, None] * y_under + head[:, None] * s_pow
+
+    # above water: tangent at C1 is (1, k + p·q·b^(q−1)) ∝ (b, k·b + q·(T_n − k·b))
+    c1 = jnp.stack([b, jnp.broadcast_to(p.draught, b.shape)], -1)
+    c2 = jnp.stack([yd, zd], -1)
+    d1 = jnp.stack([b, k * b + q * head], -1)
+    d1 = jnp.where(degenerate[:, None], jnp.array([0.0, 1.0]), d1)
+    d1 = d1 / jnp.linalg.norm(d1, axis=-1, keepdims=True)
+    d2 = jnp.stack([jnp.cos(delta), jnp.sin(delta)], -1)
+    chord = c2 - c1
+    det = _cross(d1, d2)
+    det_ok = jnp.abs(det) > 1e-12
+    det_s = jnp.where(det_ok, det, 1.0)
+    sa = _cross(chord, d2) / det_s  # C1 + sa·d1 = C2 − ra·d2
+    ra = _cross(d1, chord) / det_s
+    # ra = 0 is a stem whose deck point lies on the C1 tangent (zero deck half-breadth):
+    # the Bézier is then the straight segment C1–C2, the limit of ra → 0⁺.
+    meet = det_ok & (sa > 0) & (ra >= 0)
+    collinear = ~det_ok & (jnp.abs(_cross(d1, chord)) <= 1e-9 * scale) & (jnp.sum(d1 * chord, -1) > 0)
+    mid = jnp.where(
+        collinear[:, None], c2, c1 + jnp.where(meet, sa, 0.0)[:, None] * d1
+    )
+    tau = jnp.linspace(0.0, 1.0, na)[None, :, None]
+    above = (
+        (1 - tau) ** 2 * c1[:, None] + 2 * tau * (1 - tau) * mid[:, None] + tau**2 * c2[:, None]
+    )
+    under = jnp.stack([y_under, z_under], -1)
+    points = jnp.concatenate([under, above], axis=1)
+
+    tangent_keel = jnp.where(
+        degenerate[:, None],
+        jnp.array([0.0, 1.0]),
+        jnp.stack([jnp.cos(jnp.arctan(k)), jnp.sin(jnp.arctan(k))], -1),
+    )
+    tangent_deck = d2
+
+    finite = jnp.all(jnp.isfinite(points), axis=(1, 2))
+    problem = jnp.select(
+        [
+            ~finite,
+            degenerate & (area > 1e-9 * scale**2),
+            ~degenerate & ~q_ok,
+            ~degenerate & ~head_ok,
+            zd <= p.draught,
+            ~collinear & ~meet,
+        ],
+        [6, 5, 1, 2, 4, 3],
+        0,
+    )
+    return Stations(
+        x=x,
+        area=area,
+        halfbreadth=b,
+        keel_z=zk,
+        local_draught=tn,
+        k=k,
+        p=pp,
+        q=q,
+        deck=c2,
+        bezier_mid=mid,
+        points=points,
+        tangent_keel=tangent_keel,
+        tangent_deck=tangent_deck,
+        degenerate=degenerate,
+        feasible=problem == 0,
+        problem=problem,
+    )

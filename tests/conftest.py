@@ -1,0 +1,46 @@
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+import diffhull as dh
+
+jax.config.update("jax_enable_x64", True)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--slow", action="store_true", default=False, help="run slow tests")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--slow"):
+        return
+    skip = pytest.mark.skip(reason="slow test: run with --slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def patrol_hull():
+    return dh.design(dh.presets.patrol_boat())
+
+
+@pytest.fixture(scope="session")
+def sailing_hull():
+    return dh.design(dh.presets.sailing_ship())
+
+
+@pytest.fixture(scope="session", params=["patrol_boat", "sailing_ship"])
+def preset_hull(request, patrol_hull, sailing_hull):
+    return {"patrol_boat": patrol_hull, "sailing_ship": sailing_hull}[request.param]
+
+
+def perturbed(params: dh.HullParameters, rng: np.random.Generator, rel: float) -> dh.HullParameters:
+    """Table 1 scalars scaled by independent factors in [1 - rel, 1 + rel]; ends kept at 0."""
+    changes = {}
+    for name in ("displacement", "lcb", "x_max", "sac_angle_aft", "sac_angle_fore", "awp",
+                 "lcf", "wl_angle_aft", "wl_angle_fore"):
+        changes[name] = float(getattr(params, name)) * (1 + rel * rng.uniform(-1, 1))
+    return dataclasses.replace(params, **changes)

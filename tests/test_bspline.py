@@ -1,0 +1,76 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline
+
+import diffhull as dh
+from diffhull._bspline import averaged_knots, clamped_uniform_knots
+
+
+def _random_knots(rng, n_ctrl, degree):
+    inner = np.sort(rng.uniform(0, 1, n_ctrl - degree - 1))
+    return np.concatenate([np.zeros(degree + 1), inner, np.ones(degree + 1)])
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 5])
+def test_basis_matches_scipy_and_sums_to_one(degree):
+    rng = np.random.default_rng(degree)
+    n = degree + 6
+    knots = _random_knots(rng, n, degree)
+    t = np.concatenate([rng.uniform(0, 1, 50), [0.0, 1.0], knots[degree + 1 : -degree - 1]])
+    for d in range(degree + 1):
+        ours = np.asarray(dh.basis(knots, degree, t, d))
+        ref = np.stack([BSpline(knots, np.eye(n)[i], degree)(t, nu=d) for i in range(n)], -1)
+        scale = max(1.0, np.abs(ref).max())
+        np.testing.assert_allclose(ours, ref, atol=1e-11 * scale, rtol=0)
+    np.testing.assert_allclose(np.asarray(dh.basis(knots, degree, t)).sum(-1), 1.0, atol=1e-14)
+    np.testing.assert_allclose(np.asarray(dh.basis(knots, degree, t, 1)).sum(-1), 0.0, atol=1e-10)
+
+
+def test_repeated_interior_knot_and_right_end():
+    knots = np.array([0, 0, 0, 0, 0.5, 0.5, 1, 1, 1, 1.0])
+    t = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+    ref = np.stack([BSpline(knots, np.eye(6)[i], 3)(t) for i in range(6)], -1)
+    np.testing.assert_allclose(np.asarray(dh.basis(knots, 3, t)), ref, atol=1e-14)
+
+
+def test_surface_matches_scipy_tensor_product_and_derivatives():
+    rng = np.random.default_rng(7)
+    nu, nv, pu, pv = 6, 5, 3, 2
+    ku, kv = _random_knots(rng, nu, pu), _random_knots(rng, nv, pv)
+    cp = rng.normal(size=(nu, nv, 3))
+    surf = dh.BSplineSurface(cp, ku, kv, pu, pv)
+    u, v = rng.uniform(0, 1, 30), rng.uniform(0, 1, 30)
+    for du, dv in [(0, 0), (1, 0), (0, 1), (1, 1), (2, 0)]:
+        bu = np.stack([BSpline(ku, np.eye(nu)[i], pu)(u, nu=du) for i in range(nu)], -1)
+        bv = np.stack([BSpline(kv, np.eye(nv)[j], pv)(v, nu=dv) for j in range(nv)], -1)
+        ref = np.einsum("ni,nj,ijk->nk", bu, bv, cp)
+        np.testing.assert_allclose(np.asarray(surf.evaluate(u, v, du, dv)), ref, atol=1e-10)
+    # broadcasting: a grid from a column and a row
+    grid = surf.evaluate(u[:4, None], v[None, :3])
+    assert grid.shape == (4, 3, 3)
+    np.testing.assert_allclose(np.asarray(grid[2, 1]), np.asarray(surf.evaluate(u[2], v[1])), atol=1e-15)
+
+
+def test_surface_shape_errors_name_the_problem():
+    with pytest.raises(ValueError, match="control_points must have shape"):
+        dh.BSplineSurface(np.zeros((4, 4)), clamped_uniform_knots(4, 3), clamped_uniform_knots(4, 3), 3, 3)
+    with pytest.raises(ValueError, match="knots_v must have"):
+        dh.BSplineSurface(np.zeros((4, 4, 3)), clamped_uniform_knots(4, 3), clamped_uniform_knots(5, 3), 3, 3)
+
+
+def test_averaged_knots_nurbs_book_example():
+    # NURBS Book Ex. 9.1 style: parameters 0, 5/17, 9/17, 14/17, 1 with p = 3
+    t = jnp.array([0.0, 5 / 17, 9 / 17, 14 / 17, 1.0])
+    k = np.asarray(averaged_knots(t, 3))
+    np.testing.assert_allclose(k, [0, 0, 0, 0, 28 / 51, 1, 1, 1, 1], atol=1e-15)
+
+
+def test_basis_is_differentiable_in_t():
+    knots = clamped_uniform_knots(7, 3)
+    cp = jnp.asarray(np.random.default_rng(1).normal(size=7))
+    f = lambda t: dh.basis(knots, 3, t) @ cp  # noqa: E731
+    t0 = 0.37
+    g = jax.grad(f)(t0)
+    np.testing.assert_allclose(g, dh.basis(knots, 3, t0, 1) @ cp, rtol=1e-12)

@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline
+
+import diffhull as dh
+
+
+def _curves(h):
+    fits = h.fits
+    k = np.asarray(fits.knots)
+    return [BSpline(k, np.asarray(fits.control_points[i]), fits.degree) for i in range(fits.control_points.shape[0])]
+
+
+def test_fit_interpolates_ends_and_imposes_end_tangents(preset_hull):
+    h = preset_hull
+    st = h.stations
+    for i, c in enumerate(_curves(h)):
+        pts = np.asarray(st.points[i])
+        x = float(st.x[i])
+        np.testing.assert_allclose(c(0.0), [x, *pts[0]], atol=1e-12)
+        np.testing.assert_allclose(c(1.0), [x, *pts[-1]], atol=1e-12)
+        ends = [(0.0, st.tangent_keel[i])]
+        if not bool(st.degenerate[i]):  # a stem with a zero-breadth deck is a straight segment
+            ends.append((1.0, st.tangent_deck[i]))
+        for t, d in ends:
+            der = c.derivative()(t)[1:]
+            assert np.dot(der, np.asarray(d)) > 0
+            np.testing.assert_allclose(der / np.linalg.norm(der), np.asarray(d), atol=1e-10)
+            assert abs(c.derivative()(t)[0]) < 1e-12  # stations stay planar
+
+
+def test_reported_distances_match_brute_force(preset_hull):
+    h = preset_hull
+    u = np.linspace(0, 1, 40001)
+    for i, c in enumerate(_curves(h)):
+        dense = c(u)[:, 1:]
+        pts = np.asarray(h.stations.points[i])
+        brute = np.min(np.linalg.norm(pts[:, None, :] - dense[None], axis=-1), axis=1)
+        reported = np.asarray(h.fits.distances[i])
+        # the reported foot point lies on the curve: never below the true distance,
+        # and converged to it (dense sampling error is below 1e-5 m here)
+        assert np.all(reported >= brute - 1e-6 - 1e-12)
+        np.testing.assert_allclose(reported, brute, atol=2e-5)
+
+
+def test_presets_fit_within_two_millimetres(preset_hull):
+    h = preset_hull
+    assert h.fits.control_points.shape[1] <= 9
+    assert float(np.max(np.asarray(h.fits.max_distance))) <= 0.002
+    assert np.all(np.asarray(h.fits.distances) <= 0.002)
+
+
+def test_loft_reproduces_every_station(preset_hull):
+    h = preset_hull
+    u = np.linspace(0, 1, 57)
+    for i, c in enumerate(_curves(h)):
+        s = np.asarray(h.surface.evaluate(u, float(h.station_v[i])))
+        np.testing.assert_allclose(s, c(u), atol=1e-10)
+    assert h.surface.control_points.shape == (h.fits.control_points.shape[1], h.stations.x.shape[0], 3)
+
+
+def test_choose_n_ctrl_finds_the_smallest(sailing_hull):
+    p = dh.presets.sailing_ship()
+    n = dh.choose_n_ctrl(p, dh.DesignOptions(tolerance=0.002), max_ctrl=9)
+    ok = dh.design(p, dh.DesignOptions(n_ctrl=n), throw=False)
+    assert int(ok.status) == dh.STATUS.successful
+    if n > 4:
+        worse = dh.design(p, dh.DesignOptions(n_ctrl=n - 1), throw=False)
+        assert int(worse.status) == dh.STATUS.fit_tolerance
+    with pytest.raises(dh.FitError, match="tolerance"):
+        dh.choose_n_ctrl(p, dh.DesignOptions(tolerance=1e-7), max_ctrl=5)
