@@ -18,6 +18,7 @@ from ._errors import (
     WaterlineError as WaterlineError,
 )
 from ._fit import StationFits as StationFits
+from ._hydrostatics import Hydrostatics as Hydrostatics, hydrostatics as hydrostatics
 from ._params import DesignOptions as DesignOptions, HullParameters as HullParameters, Profile as Profile
 from ._sac import SAC as SAC
 from ._stations import Stations as Stations

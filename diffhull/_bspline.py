@@ -13,6 +13,11 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 
+def _as_float(x) -> Array:
+    x = jnp.asarray(x)
+    return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(float)
+
+
 def _safe_div(num: Array, den: Array) -> Array:
     """``num / den`` with the NURBS-Book convention ``0/0 = 0`` (repeated knots)."""
     ok = den != 0
@@ -38,7 +43,7 @@ def basis(
     started from the span found by A2.1; derivatives by Eq. 2.9 applied ``deriv`` times.
     ``degree`` and ``deriv`` are static Python ints, so the recursion unrolls.
     """
-    knots = jnp.asarray(knots)
+    knots = _as_float(knots)
     t = jnp.asarray(t, dtype=knots.dtype)
     if not isinstance(degree, int) or degree < 0:
         raise ValueError(f"degree must be a non-negative int, got {degree!r}")
@@ -83,8 +88,8 @@ def averaged_knots(params: Float[Array, " n"], degree: int) -> Float[Array, " m"
 class BSplineCurve(eqx.Module):
     """A non-rational B-spline curve ``C(t) = Σ N_{i,p}(t) P_i`` (NURBS Book Eq. 3.1)."""
 
-    control_points: Float[Array, "n dim"] = eqx.field(converter=jnp.asarray)
-    knots: Float[Array, " m"] = eqx.field(converter=jnp.asarray)
+    control_points: Float[Array, "n dim"] = eqx.field(converter=_as_float)
+    knots: Float[Array, " m"] = eqx.field(converter=_as_float)
     degree: int = eqx.field(static=True)
 
     def __check_init__(self):
@@ -113,9 +118,9 @@ class BSplineSurface(eqx.Module):
     (aft to fore); the surface is the starboard side (y ≥ 0) of a symmetric hull.
     """
 
-    control_points: Float[Array, "n_u n_v 3"] = eqx.field(converter=jnp.asarray)
-    knots_u: Float[Array, " mu"] = eqx.field(converter=jnp.asarray)
-    knots_v: Float[Array, " mv"] = eqx.field(converter=jnp.asarray)
+    control_points: Float[Array, "n_u n_v 3"] = eqx.field(converter=_as_float)
+    knots_u: Float[Array, " mu"] = eqx.field(converter=_as_float)
+    knots_v: Float[Array, " mv"] = eqx.field(converter=_as_float)
     degree_u: int = eqx.field(static=True)
     degree_v: int = eqx.field(static=True)
 

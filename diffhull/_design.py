@@ -24,6 +24,10 @@ class Hull(eqx.Module):
     """A designed hull: every stage's result, the surface, and a status code."""
 
     params: HullParameters
+    """The design's parameters, as given (the targets)."""
+    curve_params: HullParameters
+    """The parameters the SAC and waterline were built from: ``params`` itself, or with
+    displacement, lcb, awp and lcf corrected when ``options.closure`` is on."""
     sac: SAC
     waterline: Waterline
     stations: Stations
@@ -44,7 +48,7 @@ def _inputs_finite(params: HullParameters) -> Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
 
 
-def _design(params: HullParameters, options: DesignOptions) -> Hull:
+def _stages(params: HullParameters, options: DesignOptions) -> Hull:
     sac = solve_sac(params, options)
     wl = solve_waterline(params, options)
     stations = build_stations(params, sac, wl, options)
@@ -73,7 +77,20 @@ def _design(params: HullParameters, options: DesignOptions) -> Hull:
         ],
         STATUS.successful,
     )
-    return Hull(params, sac, wl, stations, fits, surface, v, status)
+    return Hull(params, params, sac, wl, stations, fits, surface, v, status)
+
+
+def _design(params: HullParameters, options: DesignOptions) -> Hull:
+    if not options.closure:
+        return _stages(params, options)
+    from ._closure import closed_curve_parameters
+
+    curve, ok = closed_curve_parameters(params, options, _stages)
+    hull = _stages(curve, options)
+    status = jnp.where(
+        (hull.status == STATUS.successful) & ~ok, STATUS.closure_failed, hull.status
+    )
+    return dataclasses.replace(hull, params=params, curve_params=curve, status=status)
 
 
 _design_jit = eqx.filter_jit(_design)

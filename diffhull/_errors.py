@@ -43,6 +43,7 @@ class STATUS:
     station_infeasible = 6
     fit_tolerance = 7
     loft_failed = 8
+    closure_failed = 9
 
     messages: tuple[str, ...] = (
         "successful",
@@ -57,6 +58,8 @@ class STATUS:
         "above-water tangents do not meet (centreline, deadrise_angle, deckline, deck_angle)",
         "a fitted station misses options.tolerance; raise options.n_ctrl (see choose_n_ctrl)",
         "the lofted surface is not finite",
+        "closure did not converge: the surface cannot be made to meet displacement, lcb, "
+        "awp and lcf (options.closure_max_steps)",
     )
 
     errors: tuple[type[DesignError], ...] = (
@@ -69,4 +72,5 @@ class STATUS:
         StationError,
         FitError,
         LoftError,
+        DesignError,
     )

@@ -71,6 +71,7 @@ def _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl):
 
 def _project(t, points, ctrl, knots, degree, steps):
     """Newton on ``(C(t) − Q)·C'(t) = 0`` per sample (Eq. 20), end samples held at 0 and 1."""
+    max_step = 0.5 / (ctrl.shape[0] - degree)
 
     def newton(_, t):
         c = basis(knots, degree, t) @ ctrl
@@ -80,6 +81,8 @@ def _project(t, points, ctrl, knots, degree, steps):
         f = jnp.sum(r * c1, -1)
         df = jnp.sum(c1 * c1, -1) + jnp.sum(r * c2, -1)
         step = jnp.where(df > 0, f / jnp.where(df > 0, df, 1.0), 0.0)
+        # never more than half a knot span at once: a flat spot must not scatter the foot points
+        step = jnp.clip(step, -max_step, max_step)
         return jnp.clip(t - step, 0.0, 1.0)
 
     t = jax.lax.fori_loop(0, steps, newton, t)

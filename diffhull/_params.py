@@ -15,9 +15,12 @@ def _as_float(x) -> Array:
 
 
 class Profile(eqx.Module):
-    """A smooth function of x given by its values at a few stations.
+    """A smooth function along the length, given by its values at a few positions.
 
-    ``Profile(x=[0, 8, 16.7], value=[0.1, 0.0, 0.5])`` is the C¹ piecewise-cubic
+    Positions ``x`` are fractions of the waterline length, ξ = x/LWL (0 the aft end,
+    1 the fore end), so that boundaries scale with ``lwl`` and a change of ``lwl``
+    moves no profile node across a station.
+    ``Profile(x=[0, 0.5, 1], value=[0.1, 0.0, 0.5])`` is the C¹ piecewise-cubic
     Hermite interpolant of the points, with the slope at each node taken from the
     parabola through it and its two neighbours (one-sided parabolas at the ends), so
     quadratics are reproduced exactly. Outside ``[x[0], x[-1]]`` the end values are
@@ -100,7 +103,8 @@ class HullParameters(eqx.Module):
     - `draught`: T, height of the waterplane above the baseline, m.
     - `sac_area_aft`, `sac_area_fore`: sectional areas at x = 0 (transom) and x = LWL, m².
     - `wl_halfbreadth_aft`, `wl_halfbreadth_fore`: waterline half-breadths at the ends, m.
-    - `centreline`: keel height z_k(x) above the baseline, m (a [`Profile`][]).
+    - `centreline`: keel height z_k(x) above the baseline, m (a [`Profile`][] over
+      ξ = x/LWL, as are the four below).
     - `deadrise_angle`: dead-rise angle β(x) at the keel, degrees from the horizontal.
     - `deckline_halfbreadth`, `deckline_height`: the deck edge (x, y_d(x), z_d(x)), m.
     - `deck_angle`: δ(x), angle of the station tangent at the deck edge, degrees from the
@@ -151,6 +155,10 @@ class DesignOptions(eqx.Module):
     - `loft_degree`: degree in v of the lofted surface (lowered to n_stations - 1 if needed).
     - `solver_rtol`, `solver_atol`, `max_steps`: Newton settings of the SAC/WL solves
       (residuals are non-dimensional).
+    - `closure`: correct the SAC/WL targets so that the final *surface* meets
+      displacement, LCB, AWP and LCF (see `hydrostatics`); costs a few designs.
+    - `closure_rtol`, `closure_max_steps`: tolerance (non-dimensional) and step bound
+      of that fixed-point iteration.
     """
 
     n_stations: int = eqx.field(static=True, default=21)
@@ -165,6 +173,9 @@ class DesignOptions(eqx.Module):
     solver_rtol: float = eqx.field(static=True, default=1e-13)
     solver_atol: float = eqx.field(static=True, default=1e-13)
     max_steps: int = eqx.field(static=True, default=64)
+    closure: bool = eqx.field(static=True, default=False)
+    closure_rtol: float = eqx.field(static=True, default=1e-10)
+    closure_max_steps: int = eqx.field(static=True, default=12)
 
     def __check_init__(self):
         def need(name, ok, allowed):

@@ -52,6 +52,43 @@ def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
+def _even_length_params(lin, head, q, n: int, iterations: int = 40):
+    """s_j in [0, 1) with ℓ(s_j) = (j/n)·ℓ(1) for ℓ(s) = lin·s + head·s^q (increasing).
+
+    Bisection-safeguarded Newton for a fixed count, then one Newton step from the
+    gradient-stopped solution for exact implicit derivatives."""
+    frac = jnp.linspace(0.0, 1.0, n + 1)[:-1]
+    lin_, head_, q_ = (x[:, None] for x in (lin, head, q))
+    target = frac[None] * (lin_ + head_)
+
+    def ell(s, lin_, head_, q_):
+        return lin_ * s + head_ * jnp.where(s > 0, jnp.where(s > 0, s, 1.0) ** q_, 0.0)
+
+    def dell(s, lin_, head_, q_):
+        pos = s > 0
+        return lin_ + head_ * q_ * jnp.where(pos, jnp.where(pos, s, 1.0) ** (q_ - 1), 0.0)
+
+    sg = [jax.lax.stop_gradient(x) for x in (lin_, head_, q_)]
+    tg = jax.lax.stop_gradient(target)
+
+    def body(_, st):
+        s, lo, hi = st
+        f = ell(s, *sg) - tg
+        lo = jnp.where(f < 0, s, lo)
+        hi = jnp.where(f >= 0, s, hi)
+        d = dell(s, *sg)
+        sn = s - f / jnp.where(d > 0, d, 1.0)
+        ok = (d > 0) & (sn > lo) & (sn < hi)
+        return jnp.where(ok, sn, 0.5 * (lo + hi)), lo, hi
+
+    s0 = jnp.broadcast_to(frac[None], target.shape)
+    s, _, _ = jax.lax.fori_loop(0, iterations, body, (s0, jnp.zeros_like(s0), jnp.ones_like(s0)))
+    s = jax.lax.stop_gradient(s)
+    d = dell(s, lin_, head_, q_)
+    inner = (s > 0) & (d > 0)
+    return jnp.where(inner, s - (ell(s, lin_, head_, q_) - target) / jnp.where(inner, d, 1.0), 0.0)
+
+
 def station_offsets(sac: SAC, wl: Waterline, x: Float[Array, " n"]):
     """S(x) and b(x) by solving X(t) = x on the SAC and waterline (Sec. 3.3)."""
     ts = param_at_x(sac.control_points, SAC_KNOTS, SAC_DEGREE, x)
@@ -64,13 +101,14 @@ def build_stations(
 ) -> Stations:
     """Stations at ``n_stations`` evenly spaced x in [0, LWL] (Sec. 3.3)."""
     n = options.n_stations
-    x = p.lwl * jnp.linspace(0.0, 1.0, n)
+    xi = jnp.linspace(0.0, 1.0, n)
+    x = p.lwl * xi
     area, b = station_offsets(sac, wl, x)
-    zk = p.centreline(x)
+    zk = p.centreline(xi)
     tn = p.draught - zk
-    k = jnp.tan(jnp.deg2rad(p.deadrise_angle(x)))
-    yd, zd = p.deckline_halfbreadth(x), p.deckline_height(x)
-    delta = jnp.deg2rad(p.deck_angle(x))
+    k = jnp.tan(jnp.deg2rad(p.deadrise_angle(xi)))
+    yd, zd = p.deckline_halfbreadth(xi), p.deckline_height(xi)
+    delta = jnp.deg2rad(p.deck_angle(xi))
     scale = jnp.maximum(p.lwl, 1.0)
 
     degenerate = b <= 1e-9 * scale
@@ -84,11 +122,14 @@ def build_stations(
     head_ok = head > 0
     pp = jnp.where(degenerate, 0.0, jnp.where(head_ok, head, 1.0) / b_s**q)
 
-    # underwater samples y = s·b, s ∈ [0, 1): z − z_k = k·s·b + (T_n − k·b)·s^q
+    # underwater samples y = s·b, s ∈ [0, 1): z − z_k = k·s·b + (T_n − k·b)·s^q,
+    # spaced evenly in the length ℓ(s) = (1 + |k|)·b·s + (T_n − k·b)·s^q
     nu, na = options.n_samples_under, options.n_samples_above
-    s = jnp.linspace(0.0, 1.0, nu + 1)[:-1]
-    s_pow = jnp.where(s[None] > 0, jnp.where(s[None] > 0, s[None], 1.0) ** q[:, None], 0.0)
-    y_under = s[None] * b[:, None]
+    s = _even_length_params(
+        (1 + jnp.abs(k)) * b, jnp.where(head_ok, head, 1.0), q, nu
+    )  # (n_st, nu)
+    s_pow = jnp.where(s > 0, jnp.where(s > 0, s, 1.0) ** q[:, None], 0.0)
+    y_under = s * b[:, None]
     z_under = zk[:, None] + k[:, None] * y_under + head[:, None] * s_pow
 
     # above water: tangent at C1 is (1, k + p·q·b^(q−1)) ∝ (b, k·b + q·(T_n − k·b))
@@ -123,7 +164,12 @@ def build_stations(
         jnp.array([0.0, 1.0]),
         jnp.stack([jnp.cos(jnp.arctan(k)), jnp.sin(jnp.arctan(k))], -1),
     )
-    tangent_deck = d2
+    # A stem whose deck point is on the centreplane is a straight line: the fit follows
+    # its direction there instead of δ (δ is meaningless for a line and would add a hook).
+    stem = degenerate & (jnp.abs(yd) <= 1e-9 * scale)
+    chord_len = jnp.linalg.norm(chord, axis=-1)
+    chord_dir = chord / jnp.where(chord_len > 0, chord_len, 1.0)[:, None]
+    tangent_deck = jnp.where(stem[:, None], chord_dir, d2)
 
     finite = jnp.all(jnp.isfinite(points), axis=(1, 2))
     problem = jnp.select(

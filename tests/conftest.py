@@ -24,12 +24,12 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session")
 def patrol_hull():
-    return dh.design(dh.presets.patrol_boat())
+    return dh.design(dh.presets.patrol_boat(), throw=False)
 
 
 @pytest.fixture(scope="session")
 def sailing_hull():
-    return dh.design(dh.presets.sailing_ship())
+    return dh.design(dh.presets.sailing_ship(), throw=False)
 
 
 @pytest.fixture(scope="session", params=["patrol_boat", "sailing_ship"])

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline
+from scipy.optimize import minimize_scalar
 
 import diffhull as dh
 
@@ -30,17 +31,20 @@ def test_fit_interpolates_ends_and_imposes_end_tangents(preset_hull):
 
 
 def test_reported_distances_match_brute_force(preset_hull):
+    """Dense search then Brent polishing on scipy's B-spline: the true point-to-curve distance."""
     h = preset_hull
-    u = np.linspace(0, 1, 40001)
+    u = np.linspace(0, 1, 4001)
     for i, c in enumerate(_curves(h)):
         dense = c(u)[:, 1:]
         pts = np.asarray(h.stations.points[i])
-        brute = np.min(np.linalg.norm(pts[:, None, :] - dense[None], axis=-1), axis=1)
-        reported = np.asarray(h.fits.distances[i])
-        # the reported foot point lies on the curve: never below the true distance,
-        # and converged to it (dense sampling error is below 1e-5 m here)
-        assert np.all(reported >= brute - 1e-6 - 1e-12)
-        np.testing.assert_allclose(reported, brute, atol=2e-5)
+        near = np.argmin(np.linalg.norm(pts[:, None, :] - dense[None], axis=-1), axis=1)
+        true = []
+        for q, k in zip(pts, near):
+            lo, hi = u[max(k - 1, 0)], u[min(k + 1, u.size - 1)]
+            r = minimize_scalar(lambda t: np.sum((c(t)[1:] - q) ** 2), bounds=(lo, hi),
+                                method="bounded", options={"xatol": 1e-14})
+            true.append(min(np.sqrt(r.fun), np.linalg.norm(dense[k] - q)))
+        np.testing.assert_allclose(np.asarray(h.fits.distances[i]), true, atol=1e-8)
 
 
 def test_presets_fit_within_two_millimetres(preset_hull):

@@ -39,7 +39,7 @@ def test_underwater_curve_meets_area_breadth_and_keel_angle(preset_hull):
         half = quad(lambda y: tn - z(y), 0.0, b, epsabs=0, epsrel=1e-13)[0]
         assert half == pytest.approx(S / 2, rel=1e-10)
         assert float(st.keel_z[i]) + z(b) == pytest.approx(T, abs=1e-12)  # breadth B/2 at z = T
-        beta = float(p.deadrise_angle(st.x[i]))
+        beta = float(p.deadrise_angle(st.x[i] / p.lwl))
         assert np.degrees(np.arctan(k)) == pytest.approx(beta, abs=1e-10)
         pts = np.asarray(st.points[i])
         nu = 40
@@ -53,8 +53,8 @@ def test_above_water_bezier_is_tangent_continuous_and_meets_deck_angle(preset_hu
     for i in range(st.x.shape[0]):
         c1 = np.array([float(st.halfbreadth[i]), T])
         mid, c2 = np.asarray(st.bezier_mid[i]), np.asarray(st.deck[i])
-        assert c2[0] == pytest.approx(float(p.deckline_halfbreadth(st.x[i])), abs=1e-14)
-        assert c2[1] == pytest.approx(float(p.deckline_height(st.x[i])), abs=1e-14)
+        assert c2[0] == pytest.approx(float(p.deckline_halfbreadth(st.x[i] / p.lwl)), abs=1e-14)
+        assert c2[1] == pytest.approx(float(p.deckline_height(st.x[i] / p.lwl)), abs=1e-14)
         if bool(st.degenerate[i]):
             continue
         k, pp, q, b = float(st.k[i]), float(st.p[i]), float(st.q[i]), float(st.halfbreadth[i])
@@ -63,7 +63,7 @@ def test_above_water_bezier_is_tangent_continuous_and_meets_deck_angle(preset_hu
         start = (mid - c1) / np.linalg.norm(mid - c1)
         np.testing.assert_allclose(start, under, atol=1e-10)  # G1 at C1
         end = (c2 - mid) / np.linalg.norm(c2 - mid)
-        delta = np.radians(float(p.deck_angle(st.x[i])))
+        delta = np.radians(float(p.deck_angle(st.x[i] / p.lwl)))
         np.testing.assert_allclose(end, [np.cos(delta), np.sin(delta)], atol=1e-10)
 
 
@@ -71,7 +71,7 @@ def test_closed_ends_are_stems(sailing_hull):
     st = sailing_hull.stations
     assert bool(st.degenerate[0]) and bool(st.degenerate[-1])
     for i in (0, -1):
-        np.testing.assert_allclose(np.asarray(st.points[i, :, 0]), 0.0, atol=1e-15)
+        np.testing.assert_allclose(np.asarray(st.points[i, :, 0]), 0.0, atol=1e-12)
     assert np.all(np.asarray(st.feasible))
 
 

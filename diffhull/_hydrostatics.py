@@ -1,0 +1,244 @@
+"""Hydrostatics measured on the B-spline surface itself, cut exactly at the waterplane."""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._bspline import BSplineSurface, basis
+
+_FIELDS = (
+    ("displacement", "m^3", "volume of displacement, both sides"),
+    ("lcb", "m", "longitudinal centre of buoyancy, from x = 0"),
+    ("vcb", "m", "vertical centre of buoyancy KB, from the baseline"),
+    ("awp", "m^2", "waterplane area, both sides"),
+    ("lcf", "m", "longitudinal centre of flotation, from x = 0"),
+    ("bmt", "m", "transverse metacentric radius I_T / V"),
+    ("bml", "m", "longitudinal metacentric radius I_L / V (about the LCF)"),
+    ("kmt", "m", "transverse metacentre above the baseline, KB + BMt"),
+    ("kml", "m", "longitudinal metacentre above the baseline, KB + BMl"),
+    ("wetted_area", "m^2", "wetted hull surface, both sides, transom excluded"),
+    ("lwl", "m", "waterline length measured on the surface"),
+    ("bwl", "m", "waterline breadth measured on the surface"),
+    ("midship_area", "m^2", "immersed section area at x = x_aft + lwl/2, both sides"),
+    ("cb", "-", "block coefficient V / (lwl bwl T)"),
+    ("cp", "-", "prismatic coefficient V / (midship_area lwl)"),
+    ("cm", "-", "midship coefficient midship_area / (bwl T)"),
+    ("cwp", "-", "waterplane coefficient awp / (lwl bwl)"),
+    ("draught", "m", "waterplane height above the baseline"),
+)
+
+
+class Hydrostatics(eqx.Module):
+    """Hydrostatic particulars of a symmetric hull at one draught (SI, x from the aft
+    end of the waterline, z from the baseline). ``print`` shows a table; `as_dict`
+    gives plain floats for JSON."""
+
+    displacement: Float[Array, "..."]
+    lcb: Float[Array, "..."]
+    vcb: Float[Array, "..."]
+    awp: Float[Array, "..."]
+    lcf: Float[Array, "..."]
+    bmt: Float[Array, "..."]
+    bml: Float[Array, "..."]
+    kmt: Float[Array, "..."]
+    kml: Float[Array, "..."]
+    wetted_area: Float[Array, "..."]
+    lwl: Float[Array, "..."]
+    bwl: Float[Array, "..."]
+    midship_area: Float[Array, "..."]
+    cb: Float[Array, "..."]
+    cp: Float[Array, "..."]
+    cm: Float[Array, "..."]
+    cwp: Float[Array, "..."]
+    draught: Float[Array, "..."]
+
+    def as_dict(self) -> dict[str, float]:
+        return {name: float(getattr(self, name)) for name, _, _ in _FIELDS}
+
+    def __str__(self) -> str:
+        lines = [f"{'quantity':<14}{'value':>14}  {'unit':<5} meaning"]
+        for name, unit, meaning in _FIELDS:
+            lines.append(f"{name:<14}{float(getattr(self, name)):>14.6f}  {unit:<5} {meaning}")
+        return "\n".join(lines)
+
+
+def _monotone_root(coeffs, knots, degree, target, iterations=50):
+    """u in [0, 1] with Σ N_i(u) c_i = target for increasing c (clipped at the ends).
+
+    Safeguarded Newton for a fixed count, then one Newton step from the gradient-
+    stopped root for the implicit-function derivative."""
+    cs = jax.lax.stop_gradient(coeffs)
+    tg = jax.lax.stop_gradient(target)
+
+    def body(_, state):
+        u, lo, hi = state
+        f = basis(knots, degree, u) @ cs - tg
+        lo = jnp.where(f < 0, u, lo)
+        hi = jnp.where(f >= 0, u, hi)
+        d = basis(knots, degree, u, 1) @ cs
+        un = u - f / jnp.where(d > 0, d, 1.0)
+        ok = (d > 0) & (un > lo) & (un < hi)
+        return jnp.where(ok, un, 0.5 * (lo + hi)), lo, hi
+
+    u0 = jnp.clip((tg - cs[0]) / (cs[-1] - cs[0]), 0.0, 1.0)
+    u, _, _ = jax.lax.fori_loop(0, iterations, body, (u0, jnp.zeros_like(u0), jnp.ones_like(u0)))
+    u = jax.lax.stop_gradient(u)
+    inside = (target > coeffs[0]) & (target < coeffs[-1])
+    d = basis(knots, degree, u, 1) @ coeffs
+    step = (basis(knots, degree, u) @ coeffs - target) / jnp.where(inside & (d > 0), d, 1.0)
+    return jnp.where(inside, u - step, u)
+
+
+def _span_rule(knots: Array, degree: int, n: int):
+    """Gauss–Legendre nodes, ``n`` per knot span of a clamped vector (empty spans get
+    zero weight), as arrays so that traced knots work."""
+    g, w = np.polynomial.legendre.leggauss(n)
+    n_ctrl = knots.shape[0] - degree - 1
+    a, b = knots[degree:n_ctrl, None], knots[degree + 1 : n_ctrl + 1, None]
+    return (0.5 * (b - a) * g + 0.5 * (a + b)).ravel(), (0.5 * (b - a) * w).ravel()
+
+
+def hydrostatics(
+    surface_or_hull, draught: Float[ArrayLike, ""] | None = None, *, n_v: int = 12, n_u: int = 8
+) -> Hydrostatics:
+    """Hydrostatics of the surface below the waterplane z = ``draught``.
+
+    The surface is the starboard side (y ≥ 0) of a hull symmetric about y = 0, with u
+    running up each iso-v curve (z increasing from the keel, y = 0 at u = 0) and v
+    aft to fore; the waterline runs from v = 0 to v = 1 and a transom, if any, lies
+    in the plane of the v = 0 curve. With a `Hull`, ``draught`` defaults to its design
+    draught.
+
+    **Method.** Volume and its moments by the divergence theorem with fields
+    ``(0, y, 0)``, ``(0, x·y, 0)``, ``(0, z·y, 0)``: ``V/2 = ∬ y·(S_u × S_v)_y du dv``
+    over the immersed part of the surface (the centreplane, waterplane and transom
+    add nothing). On each iso-v curve the immersed part is ``0 ≤ u ≤ u*(v)`` with
+    ``z(u*, v) = draught`` found by a safeguarded Newton root find (implicit-function
+    derivatives), so the waterplane cut is exact, not a staircase. In u, Gauss–
+    Legendre with ``n_u`` nodes on each knot span truncated at u* (exact for the
+    polynomial integrands when ``n_u ≥ (3·degree_u + degree_v)/2``); in v, ``n_v``
+    nodes per knot span of the smooth but non-polynomial integrals. Waterplane
+    moments integrate along the cut curve, ``AWP/2 = ∫ y dx``. The midship section is
+    the iso-v curve whose keel point is at x = x_aft + lwl/2 (exact when iso-v curves
+    are planar, as for lofted stations). Accuracy: on the biquadratic Wigley patch
+    every field matches its closed form to ≤ 1e-12 relative (tests/test_hydrostatics.py),
+    and on the presets doubling ``n_v`` changes no field by more than 1e-9 relative.
+    """
+    from ._design import Hull
+
+    if isinstance(surface_or_hull, Hull):
+        surface = surface_or_hull.surface
+        if draught is None:
+            draught = surface_or_hull.params.draught
+    elif isinstance(surface_or_hull, BSplineSurface):
+        surface = surface_or_hull
+        if draught is None:
+            raise ValueError("draught is required when hydrostatics() is given a bare BSplineSurface")
+    else:
+        raise TypeError(f"expected a Hull or a BSplineSurface, got {type(surface_or_hull).__name__}")
+    return _surface_hydrostatics(surface, jnp.asarray(draught, dtype=float), n_v, n_u)
+
+
+@eqx.filter_jit
+def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int) -> Hydrostatics:
+    cp = surface.control_points
+    ku, kv, pu, pv = surface.knots_u, surface.knots_v, surface.degree_u, surface.degree_v
+    vq, vw = _span_rule(kv, pv, n_v)
+    g, gw = np.polynomial.legendre.leggauss(n_u)
+    n_cu = ku.shape[0] - pu - 1
+    ua, ub = ku[pu:n_cu], ku[pu + 1 : n_cu + 1]
+
+    def iso(v, dv=0):
+        return jnp.einsum("j,ijk->ik", basis(kv, pv, v, dv), cp)  # (n_u, 3)
+
+    def cut(v):
+        return _monotone_root(iso(v)[:, 2], ku, pu, d)
+
+    def waterline_point(v):
+        return basis(ku, pu, cut(v)) @ iso(v)
+
+    def per_v(v):
+        c, cv = iso(v), iso(v, 1)
+        us = cut(v)
+        hi = jnp.clip(us, ua, ub)  # (n_spans,)
+        half = 0.5 * (hi - ua)
+        u = (ua + half)[:, None] + half[:, None] * g[None]  # (n_spans, n_u)
+        w = half[:, None] * gw[None]
+        nu0, nu1 = basis(ku, pu, u), basis(ku, pu, u, 1)
+        pt, pu_, pv_ = nu0 @ c, nu1 @ c, nu0 @ cv
+        nrm = jnp.cross(pu_, pv_)
+        x, y, z = pt[..., 0], pt[..., 1], pt[..., 2]
+        ydn = y * nrm[..., 1]
+        vol = jnp.sum(w * ydn)
+        mx = jnp.sum(w * x * ydn)
+        mz = jnp.sum(w * z * ydn)
+        wet = jnp.sum(w * jnp.sqrt(jnp.sum(nrm**2, -1) + 1e-300))
+        # waterline: the cut point and dx/dv along the cut
+        p_w, jv = jax.jvp(waterline_point, (v,), (jnp.ones_like(v),))
+        xw, yw = p_w[0], p_w[1]
+        dx = jv[0]
+        return jnp.stack([vol, mx, mz, wet, yw * dx, xw * yw * dx, xw**2 * yw * dx, yw**3 / 3 * dx])
+
+    acc = jax.vmap(per_v)(vq) * vw[:, None]
+    vol, mx, mz, wet, a_w, m_w, i_w, it_w = jnp.sum(acc, axis=0)
+    volume = 2 * vol
+    lcb = mx / vol
+    vcb = mz / vol
+    awp = 2 * a_w
+    lcf = m_w / a_w
+    i_t = 2 * it_w
+    i_l = 2 * i_w - awp * lcf**2
+    x_aft, x_fore = waterline_point(jnp.array(0.0))[0], waterline_point(jnp.array(1.0))[0]
+    lwl = x_fore - x_aft
+
+    # waterline breadth: the largest cut half-breadth, refined by Newton on dy/dv = 0
+    yw_of = lambda v: waterline_point(v)[1]  # noqa: E731
+    vs = jnp.linspace(0.0, 1.0, 201)
+    v0 = vs[jnp.argmax(jax.vmap(yw_of)(vs))]
+    dy, d2y = jax.grad(yw_of), jax.grad(jax.grad(yw_of))
+
+    def refine(_, v):
+        h = d2y(v)
+        vn = v - dy(v) / jnp.where(h < 0, h, -1.0)
+        return jnp.clip(jnp.where(h < 0, vn, v), 0.0, 1.0)
+
+    v_b = jax.lax.fori_loop(0, 8, refine, jax.lax.stop_gradient(v0))
+    bwl = 2 * jnp.maximum(yw_of(v_b), jnp.max(jax.vmap(yw_of)(vs)))
+
+    # midship section: iso-v curve with keel point at x_aft + lwl/2
+    xm = x_aft + 0.5 * lwl
+    v_m = _monotone_root(cp[0, :, 0], kv, pv, xm)
+    c = iso(v_m)
+    um = _monotone_root(c[:, 2], ku, pu, d)
+    hi = jnp.clip(um, ua, ub)
+    half = 0.5 * (hi - ua)
+    u = (ua + half)[:, None] + half[:, None] * g[None]
+    w = half[:, None] * gw[None]
+    y_m = basis(ku, pu, u) @ c[:, 1]
+    zu_m = basis(ku, pu, u, 1) @ c[:, 2]
+    midship = 2 * jnp.sum(w * y_m * zu_m)
+
+    return Hydrostatics(
+        displacement=volume,
+        lcb=lcb,
+        vcb=vcb,
+        awp=awp,
+        lcf=lcf,
+        bmt=i_t / volume,
+        bml=i_l / volume,
+        kmt=vcb + i_t / volume,
+        kml=vcb + i_l / volume,
+        wetted_area=2 * wet,
+        lwl=lwl,
+        bwl=bwl,
+        midship_area=midship,
+        cb=volume / (lwl * bwl * d),
+        cp=volume / (midship * lwl),
+        cm=midship / (bwl * d),
+        cwp=awp / (lwl * bwl),
+        draught=d,
+    )

@@ -1,0 +1,80 @@
+"""End-to-end derivatives: every Hydrostatics field w.r.t. every float parameter."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import diffhull as dh
+from conftest import perturbed
+
+FIELDS = ("displacement", "lcb", "vcb", "awp", "lcf", "bmt", "bml", "kmt", "kml", "wetted_area",
+          "lwl", "bwl", "midship_area", "cb", "cp", "cm", "cwp")
+BASE = dict(n_stations=11, n_ctrl=9, fit_iterations=20, tolerance=1.0)
+
+
+def _vector(p, opts):
+    h = dh.hydrostatics(dh.design(p, opts, throw=False))
+    return jnp.stack([getattr(h, f) for f in FIELDS])
+
+
+def _flat(params):
+    leaves, treedef = jax.tree_util.tree_flatten(params)
+    sizes = [np.size(x) for x in leaves]
+    shapes = [np.shape(x) for x in leaves]
+    flat = np.concatenate([np.ravel(np.asarray(x)) for x in leaves])
+
+    def unflat(vec):
+        out, i = [], 0
+        for n, s in zip(sizes, shapes):
+            out.append(jnp.reshape(vec[i : i + n], s))
+            i += n
+        return jax.tree_util.tree_unflatten(treedef, out)
+
+    names = []
+    for (path, leaf) in jax.tree_util.tree_flatten_with_path(params)[0]:
+        names += [jax.tree_util.keystr(path) + (f"[{k}]" if np.ndim(leaf) else "") for k in range(np.size(leaf))]
+    return flat, unflat, names
+
+
+def _check(params, opts, modes=("fwd", "rev")):
+    flat, unflat, names = _flat(params)
+    f = jax.jit(lambda v: _vector(unflat(v), opts))
+    jac = {}
+    if "fwd" in modes:
+        jac["fwd"] = np.asarray(jax.jit(jax.jacfwd(lambda v: _vector(unflat(v), opts)))(flat))
+    if "rev" in modes:
+        jac["rev"] = np.asarray(jax.jit(jax.jacrev(lambda v: _vector(unflat(v), opts)))(flat))
+    f0 = np.asarray(f(flat))
+    scale = np.abs(f0) + 1e-3
+    for j, name in enumerate(names):
+        v = flat[j]
+        if v == 0.0 and ("sac_area" in name or "wl_halfbreadth" in name):
+            continue  # a closed end: negative areas are not hulls, one-sided only
+        h = 1e-5 * max(abs(v), 1.0)
+        e = np.zeros_like(flat)
+        e[j] = h
+        fd = (np.asarray(f(flat + e)) - np.asarray(f(flat - e))) / (2 * h)
+        for mode, J in jac.items():
+            col = J[:, j]
+            assert np.all(np.isfinite(col)), (mode, name)
+            # relative to each field's size, so that a field's derivative is compared in its units
+            np.testing.assert_allclose(col / scale, fd / scale, rtol=1e-5, atol=1e-6,
+                                       err_msg=f"{mode} d/d{name}")
+
+
+@pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
+def test_hydrostatics_jacobians_match_finite_differences(preset):
+    _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE))
+
+
+def test_hydrostatics_jacobian_randomised_design():
+    p = perturbed(dh.presets.sailing_ship(), np.random.default_rng(5), 0.05)
+    _check(p, dh.DesignOptions(**BASE), modes=("rev",))
+
+
+@pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
+def test_hydrostatics_jacobian_with_closure(preset):
+    _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE, closure=True), modes=("rev",))
