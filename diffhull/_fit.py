@@ -32,11 +32,12 @@ class StationFits(eqx.Module):
         return self.max_distance <= self.tolerance
 
 
-def centripetal(points: Float[Array, "n 2"]) -> Float[Array, " n"]:
-    """Centripetal parameters ``Δt ∝ |ΔQ|^(1/2)`` (NURBS Book Eq. 9.6 with exponent ½)."""
+def centripetal(points: Float[Array, "n 2"], exponent: float = 0.5) -> Float[Array, " n"]:
+    """Centripetal parameters ``Δt ∝ |ΔQ|^(1/2)`` (NURBS Book Eq. 9.6 with exponent ½);
+    ``exponent=1`` gives chord-length parameters (Eq. 9.5)."""
     d2 = jnp.sum(jnp.diff(points, axis=0) ** 2, -1)
     pos = d2 > 0
-    step = jnp.where(pos, jnp.where(pos, d2, 1.0) ** 0.25, 0.0)
+    step = jnp.where(pos, jnp.where(pos, d2, 1.0) ** (exponent / 2), 0.0)
     c = jnp.concatenate([jnp.zeros(1, points.dtype), jnp.cumsum(step)])
     return c / c[-1]
 
@@ -81,27 +82,34 @@ def _project(t, points, ctrl, knots, degree, steps):
         f = jnp.sum(r * c1, -1)
         df = jnp.sum(c1 * c1, -1) + jnp.sum(r * c2, -1)
         step = jnp.where(df > 0, f / jnp.where(df > 0, df, 1.0), 0.0)
-        # never more than half a knot span at once: a flat spot must not scatter the foot points
-        step = jnp.clip(step, -max_step, max_step)
+        # at most half a knot span at once, so a flat spot cannot scatter the foot points;
+        # a smooth limiter (tanh), so that the fit stays a smooth function of its inputs
+        step = max_step * jnp.tanh(step / max_step)
         return jnp.clip(t - step, 0.0, 1.0)
 
     t = jax.lax.fori_loop(0, steps, newton, t)
     return t.at[0].set(0.0).at[-1].set(1.0)
 
 
-def fit_station(points, d0, d1, knots, degree: int, n_ctrl: int, options: DesignOptions):
+def fit_station(points, d0, d1, straight, knots, degree: int, n_ctrl: int, options: DesignOptions):
     """One station: centripetal start, then ``fit_iterations`` sweeps of project-and-refit.
 
     The sweeps are unrolled for a fixed count (a ``fori_loop``), so the fit is a smooth
     function of the samples and reverse- and forward-mode AD differentiate it exactly
     as computed; the iteration is a contraction near its fixed point, so these
     derivatives converge to those of the converged fit.
+
+    A ``straight`` station (a stem line) keeps chord-length parameters and is not
+    corrected: every parameterisation of a line fits it exactly, so correction would
+    drift among them; chord length gives the unique evenly spaced control polygon.
     """
-    t = centripetal(points)
+    t_chord = centripetal(points, exponent=1.0)
+    t = jnp.where(straight, t_chord, centripetal(points))
 
     def sweep(_, t):
         ctrl = _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl)
-        return _project(t, points, ctrl, knots, degree, options.projection_steps)
+        t = _project(t, points, ctrl, knots, degree, options.projection_steps)
+        return jnp.where(straight, t_chord, t)
 
     t = jax.lax.fori_loop(0, options.fit_iterations, sweep, t)
     ctrl = _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl)
@@ -115,8 +123,10 @@ def fit_stations(stations: Stations, options: DesignOptions) -> StationFits:
     """Fit every station with the same degree, control-point count and knots (Sec. 3.4)."""
     degree, n_ctrl = options.fit_degree, options.n_ctrl
     knots = clamped_uniform_knots(n_ctrl, degree)
-    fit = jax.vmap(lambda q, a, b: fit_station(q, a, b, knots, degree, n_ctrl, options))
-    ctrl2, t, dist = fit(stations.points, stations.tangent_keel, stations.tangent_deck)
+    fit = jax.vmap(lambda q, a, b, s: fit_station(q, a, b, s, knots, degree, n_ctrl, options))
+    ctrl2, t, dist = fit(
+        stations.points, stations.tangent_keel, stations.tangent_deck, stations.straight
+    )
     x = jnp.broadcast_to(stations.x[:, None, None], ctrl2.shape[:2] + (1,))
     ctrl = jnp.concatenate([x, ctrl2], axis=-1)
     return StationFits(

@@ -41,6 +41,9 @@ class Stations(eqx.Module):
     tangent_deck: Float[Array, "n_st 2"]
     degenerate: Bool[Array, " n_st"]
     """True at a station with zero waterline breadth (a closed bow or stern): the stem."""
+    straight: Bool[Array, " n_st"]
+    """True where the station is a straight line (a stem whose deck point is on the
+    centreplane too)."""
     feasible: Bool[Array, " n_st"]
     problem: Array
     """Per station: 0 feasible, 1 q ≤ 0 or 4S ≤ k·B² or 4·T_n·B − 4S − k·B² ≤ 0,
@@ -199,6 +202,7 @@ def build_stations(
         tangent_keel=tangent_keel,
         tangent_deck=tangent_deck,
         degenerate=degenerate,
+        straight=stem,
         feasible=problem == 0,
         problem=problem,
     )
