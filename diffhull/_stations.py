@@ -126,10 +126,10 @@ def build_stations(
     pp = jnp.where(degenerate, 0.0, jnp.where(head_ok, head, 1.0) / b_s**q)
 
     # underwater samples y = s·b, s ∈ [0, 1): z − z_k = k·s·b + (T_n − k·b)·s^q,
-    # spaced evenly in the length ℓ(s) = (1 + |k|)·b·s + (T_n − k·b)·s^q
+    # spaced evenly in the length ℓ(s) = √(1 + k²)·b·s + (T_n − k·b)·s^q
     nu, na = options.n_samples_under, options.n_samples_above
     s = _even_length_params(
-        (1 + jnp.abs(k)) * b, jnp.where(head_ok, head, 1.0), q, nu
+        jnp.sqrt(1 + k**2) * b, jnp.where(head_ok, head, 1.0), q, nu
     )  # (n_st, nu)
     s_pow = jnp.where(s > 0, jnp.where(s > 0, s, 1.0) ** q[:, None], 0.0)
     y_under = s * b[:, None]

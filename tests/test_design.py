@@ -39,7 +39,9 @@ def test_grad_matches_central_differences_for_every_float_parameter(preset):
             v = float(leaf[j])
             if v == 0.0 and ("sac_area" in path or "wl_halfbreadth" in path):
                 continue  # closed end: a negative area or breadth is not a hull
-            h = 1e-5 * max(abs(v), 1.0)
+            if path.endswith(".x") and v in (0.0, 1.0):
+                continue  # a profile's end node: the profile is held constant beyond it (one-sided)
+            h = 1e-6 * max(abs(v), 1.0)  # the patrol boat sits near a fold: small steps
 
             def at(delta):
                 new = leaf.copy()

@@ -53,7 +53,9 @@ def _check(params, opts, modes=("fwd", "rev")):
         v = flat[j]
         if v == 0.0 and ("sac_area" in name or "wl_halfbreadth" in name):
             continue  # a closed end: negative areas are not hulls, one-sided only
-        h = 1e-5 * max(abs(v), 1.0)
+        if ".x[" in name and v in (0.0, 1.0):
+            continue  # a profile's end node: the profile is held constant beyond it (one-sided)
+        h = 1e-6 * max(abs(v), 1.0)  # the patrol boat sits near a fold: small steps
         e = np.zeros_like(flat)
         e[j] = h
         fd = (np.asarray(f(flat + e)) - np.asarray(f(flat - e))) / (2 * h)
