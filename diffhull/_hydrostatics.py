@@ -103,7 +103,7 @@ def _span_rule(knots: Array, degree: int, n: int):
 
 
 def hydrostatics(
-    surface_or_hull, draught: Float[ArrayLike, ""] | None = None, *, n_v: int = 12, n_u: int = 8
+    surface_or_hull, draught: Float[ArrayLike, ""] | None = None, *, n_v: int = 24, n_u: int = 8
 ) -> Hydrostatics:
     """Hydrostatics of the surface below the waterplane z = ``draught``.
 
@@ -124,9 +124,13 @@ def hydrostatics(
     nodes per knot span of the smooth but non-polynomial integrals. Waterplane
     moments integrate along the cut curve, ``AWP/2 = ∫ y dx``. The midship section is
     the iso-v curve whose keel point is at x = x_aft + lwl/2 (exact when iso-v curves
-    are planar, as for lofted stations). Accuracy: on the biquadratic Wigley patch
-    every field matches its closed form to ≤ 1e-12 relative (tests/test_hydrostatics.py),
-    and on the presets doubling ``n_v`` changes no field by more than 1e-9 relative.
+    are planar, as for lofted stations). Accuracy: on the biquadratic Wigley patch, a box
+    barge and a V prism every field matches its closed form to ≤ 1e-10 relative
+    (tests/test_hydrostatics.py). On a lofted hull the cut u*(v) crosses u-knots inside
+    v spans, so convergence in ``n_v`` is algebraic: on the sailing-ship preset, against
+    ``n_v=64, n_u=16``, the largest relative error of any field is 2.3e-5 (BMl) with
+    ``n_v=12``, 8e-8 with the default ``n_v=24`` and 1.1e-8 with ``n_v=32``; on the
+    patrol boat 9e-8 already with ``n_v=12``.
     """
     from ._design import Hull
 
