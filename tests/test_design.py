@@ -37,7 +37,7 @@ def test_grad_matches_central_differences_for_every_float_parameter(preset):
         leaf = np.asarray(leaf)
         for j in np.ndindex(leaf.shape):
             v = float(leaf[j])
-            if v == 0.0 and ("sac_area" in path or "wl_halfbreadth" in path):
+            if v == 0.0 and ("sac_area" in path or "wl_halfbreadth" in path or "deckline_halfbreadth.value" in path):
                 continue  # closed end: a negative area or breadth is not a hull
             if path.endswith(".x") and v in (0.0, 1.0):
                 continue  # a profile's end node: the profile is held constant beyond it (one-sided)

@@ -51,7 +51,7 @@ def _check(params, opts, modes=("fwd", "rev")):
     scale = np.abs(f0) + 1e-3
     for j, name in enumerate(names):
         v = flat[j]
-        if v == 0.0 and ("sac_area" in name or "wl_halfbreadth" in name):
+        if v == 0.0 and ("sac_area" in name or "wl_halfbreadth" in name or "deckline_halfbreadth.value" in name):
             continue  # a closed end: negative areas are not hulls, one-sided only
         if ".x[" in name and v in (0.0, 1.0):
             continue  # a profile's end node: the profile is held constant beyond it (one-sided)
