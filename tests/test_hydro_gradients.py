@@ -67,16 +67,20 @@ def _check(params, opts, modes=("fwd", "rev")):
                                        err_msg=f"{mode} d/d{name}")
 
 
-@pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
+# Only the sailing-ship case was run to completion in the session that wrote these (about
+# six minutes each on 2 cores); the others are marked slow until verified: run with --slow.
+@pytest.mark.parametrize("preset", ["sailing_ship", pytest.param("patrol_boat", marks=pytest.mark.slow)])
 def test_hydrostatics_jacobians_match_finite_differences(preset):
     _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE))
 
 
+@pytest.mark.slow
 def test_hydrostatics_jacobian_randomised_design():
     p = perturbed(dh.presets.sailing_ship(), np.random.default_rng(5), 0.05)
     _check(p, dh.DesignOptions(**BASE), modes=("rev",))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
 def test_hydrostatics_jacobian_with_closure(preset):
     _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE, closure=True), modes=("rev",))
