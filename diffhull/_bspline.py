@@ -154,3 +154,19 @@ class BSplineSurface(eqx.Module):
     def normal(self, u: Float[ArrayLike, "..."], v: Float[ArrayLike, "..."]) -> Float[Array, "... 3"]:
         """Unnormalised normal ``S_u × S_v``."""
         return jnp.cross(self.evaluate(u, v, du=1), self.evaluate(u, v, dv=1))
+
+
+_basis_jit = jax.jit(basis, static_argnums=(1, 3))
+
+
+def surface_points(
+    surface: BSplineSurface, u: ArrayLike, v: ArrayLike, du: int = 0, dv: int = 0
+) -> np.ndarray:
+    """`BSplineSurface.evaluate` for eager NumPy use (exports, plots, offsets): the basis
+    functions are computed by a jitted `basis` on the flattened parameters, so repeated
+    calls do not pay JAX's per-operation dispatch. Not differentiable."""
+    u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+    nu = np.asarray(_basis_jit(surface.knots_u, surface.degree_u, u.ravel(), du))
+    nv = np.asarray(_basis_jit(surface.knots_v, surface.degree_v, v.ravel(), dv))
+    cp = np.asarray(surface.control_points)
+    return np.einsum("ni,nj,ijk->nk", nu, nv, cp).reshape(u.shape + (3,))

@@ -1,77 +1,198 @@
-"""Command line: ``diffhull design`` designs a preset hull and prints what it achieved."""
+"""diffhull: design a hull from its Table 1 parameters and write it for CAD, CFD and review.
+
+  diffhull design                         the patrol-boat preset, written to ./diffhull-out/
+  diffhull params --preset sailing-ship   a commented parameter file to edit
+  diffhull design --params my.toml --out my-hull
+  diffhull hydrostatics my.toml --draught 0.8 0.9 1.0
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import sys
+import time
 
 import numpy as np
 
 PRESETS = {"patrol-boat": "patrol_boat", "sailing-ship": "sailing_ship"}
 
 
-def _summary(hull) -> str:
-    from ._curves import area_and_moment
-    from ._sac import SAC_DEGREE, SAC_KNOTS
-    from ._waterline import WL_DEGREE, WL_KNOTS
+def _err(msg: str) -> None:
+    print(f"diffhull: error: {msg}", file=sys.stderr)
 
-    p = hull.params
-    a_s, m_s = area_and_moment(hull.sac.control_points, SAC_KNOTS, SAC_DEGREE)
-    a_w, m_w = area_and_moment(hull.waterline.control_points, WL_KNOTS, WL_DEGREE)
-    rows = [
-        ("displacement (SAC area)", "m^3", float(p.displacement), float(a_s)),
-        ("LCB (SAC centroid)", "m", float(p.lcb), float(m_s / a_s)),
-        ("XMAX (SAC knot t=0.5)", "m", float(p.x_max), float(hull.sac.evaluate(0.5)[0])),
-        ("AWP (2 x WL area)", "m^2", float(p.awp), float(2 * a_w)),
-        ("LCF (WL centroid)", "m", float(p.lcf), float(m_w / a_w)),
-    ]
-    out = [f"{'constraint':<26}{'unit':<6}{'target':>12}{'achieved':>16}{'rel. error':>12}"]
-    for name, unit, target, got in rows:
-        out.append(f"{name:<26}{unit:<6}{target:>12.6g}{got:>16.10g}{abs(got - target) / abs(target):>12.1e}")
+
+def _inputs(args):
+    """(params, options, title) from --params FILE or --preset; options per the flags."""
+    from . import presets
+    from ._paramfile import _load
+    from ._params import DesignOptions
+
+    if getattr(args, "params", None):
+        params, options, explicit = _load(args.params)
+        title = str(args.params)
+    else:
+        name = args.preset or "patrol-boat"
+        params, options, explicit = getattr(presets, PRESETS[name])(), DesignOptions(), set()
+        title = f"preset {name}"
+    changes = {}
+    if getattr(args, "n_stations", None) is not None:
+        changes["n_stations"] = args.n_stations
+    if getattr(args, "n_ctrl", None) is not None:
+        changes["n_ctrl"] = args.n_ctrl
+    closure = getattr(args, "closure", None)
+    if closure is not None:
+        changes["closure"] = closure
+    elif "closure" not in explicit and hasattr(args, "closure"):
+        changes["closure"] = True  # the CLI closes on the surface unless told otherwise
+    try:
+        options = dataclasses.replace(options, **changes)
+    except ValueError as err:
+        from ._errors import ParameterError
+
+        raise ParameterError(str(err)) from None
+    return params, options, title
+
+
+def _summary(hull, options, hydro) -> str:
+    from ._output import report
+
+    r = report(hull, options, hydro)
+    out = [f"{'target':<14}{'unit':<6}{'given':>12}{'on surface':>16}{'deviation':>13}"]
+    units = {"displacement": "m^3", "lcb": "m", "awp": "m^2", "lcf": "m"}
+    for name, row in r["surface_vs_targets"].items():
+        dev = row["deviation"]
+        dev_s = f"{dev / row['target']:+.1e} rel" if name in ("displacement", "awp") else f"{dev * 1000:+.3f} mm"
+        out.append(f"{name:<14}{units[name]:<6}{row['target']:>12.6g}{row['surface']:>16.8g}{dev_s:>13}")
+    cc = r["curve_constraints"]
+    worst = max(abs(v["residual"]) / max(abs(v["target"]), 1e-300) for k, v in cc.items() if k != "note")
+    out.append(f"SAC/waterline constraints (Disp, LCB, XMAX, AWP, LCF): largest relative residual {worst:.1e}")
+    out.append(f"closure: {'on' if options.closure else 'off (--closure to make the surface meet the targets)'}")
     md = np.asarray(hull.fits.max_distance) * 1000
-    x = np.asarray(hull.stations.x)
-    out.append("")
     out.append(
-        f"station fits: {md.size} stations, degree {hull.fits.degree}, "
-        f"{hull.fits.control_points.shape[1]} control points, tolerance "
-        f"{hull.fits.tolerance * 1000:g} mm"
+        f"station fits: {md.size} stations, degree {options.fit_degree}, {options.n_ctrl} control points, "
+        f"largest distance {md.max():.3f} mm (tolerance {options.tolerance * 1000:g} mm)"
     )
-    out.append("  x [m]     " + " ".join(f"{v:6.2f}" for v in x))
-    out.append("  max [mm]  " + " ".join(f"{v:6.3f}" for v in md))
-    out.append(f"  largest sample-to-curve distance: {md.max():.3f} mm")
-    cp = np.asarray(hull.surface.control_points)
-    out.append(f"surface: {cp.shape[0]} x {cp.shape[1]} control points (u along stations, v along the length)")
+    out.append("")
+    out.append(str(hydro))
     return "\n".join(out)
 
 
 def _design_cmd(args) -> int:
-    from . import presets
     from ._design import design
-    from ._errors import DesignError
+    from ._hydrostatics import hydrostatics
+    from ._output import write_outputs
+
+    params, options, title = _inputs(args)
+    t0 = time.perf_counter()
+    hull = design(params, options)
+    hydro = hydrostatics(hull)
+    files = write_outputs(
+        hull, options, args.out, hydro=hydro, title=title, both_sides=not args.one_side,
+        stl_resolution=tuple(args.stl_resolution),
+    )
+    print(f"diffhull design: {title}, {time.perf_counter() - t0:.1f} s")
+    print(_summary(hull, options, hydro))
+    print("")
+    print(f"wrote {len(files)} files to {args.out}/: " + ", ".join(f.name for f in files))
+    from ._cad import have_occ
+
+    if not have_occ():
+        print("(hull.step not written: pip install 'diffhull[cad]' for STEP export)")
+    return 0
+
+
+def _hydro_cmd(args) -> int:
+    from ._design import design
+    from ._hydrostatics import hydrostatics
+
+    params, options, title = _inputs(args)
+    hull = design(params, options)
+    draughts = args.draught or [float(params.draught)]
+    for d in draughts:
+        if not np.isfinite(d) or d <= 0:
+            from ._errors import ParameterError
+
+            raise ParameterError(f"--draught {d!r}: must be a finite number > 0 (m)")
+    results = [hydrostatics(hull, d) for d in draughts]
+    if args.json:
+        print(json.dumps([h.as_dict() for h in results], indent=2))
+    else:
+        for d, h in zip(draughts, results):
+            print(f"hydrostatics of the surface at draught {d:g} m ({title}, both sides)")
+            print(h)
+            print("")
+    return 0
+
+
+def _params_cmd(args) -> int:
+    from . import presets
+    from ._paramfile import params_toml
     from ._params import DesignOptions
 
     params = getattr(presets, PRESETS[args.preset])()
-    options = DesignOptions(n_stations=args.n_stations, n_ctrl=args.n_ctrl)
-    try:
-        hull = design(params, options)
-    except DesignError as err:
-        print(f"diffhull: design failed: {err}", file=sys.stderr)
-        return 1
-    print(f"diffhull design --preset {args.preset}")
-    print(_summary(hull))
+    sys.stdout.write(params_toml(params, DesignOptions(closure=True), title=f"preset {args.preset}"))
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="diffhull", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("design", help="design a preset hull and print its constraints and fit")
-    d.add_argument("--preset", choices=sorted(PRESETS), default="patrol-boat")
-    d.add_argument("--n-stations", type=int, default=21, help="number of stations (default 21)")
-    d.add_argument("--n-ctrl", type=int, default=9, help="control points per station (default 9)")
+    parser = argparse.ArgumentParser(
+        prog="diffhull", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{design,hydrostatics,params}")
+
+    def inputs(p, file_positional=False):
+        g = p.add_mutually_exclusive_group()
+        g.add_argument("--preset", choices=sorted(PRESETS), help="a built-in example (default patrol-boat)")
+        if file_positional:
+            g.add_argument("params", nargs="?", metavar="FILE.toml", help="parameter file (see `diffhull params`)")
+        else:
+            g.add_argument("--params", metavar="FILE.toml", help="parameter file (see `diffhull params`)")
+        p.add_argument("--n-stations", type=int, help="number of stations (default 21 or the file's)")
+        p.add_argument("--n-ctrl", type=int, help="control points per station (default 9 or the file's)")
+        p.add_argument("--closure", action=argparse.BooleanOptionalAction, default=None,
+                       help="correct the design so the surface meets displacement, LCB, AWP, LCF "
+                            "(default on, unless the file's [options] says closure = false)")
+
+    d = sub.add_parser("design", help="design a hull and write IGES, STEP, STL, offsets, plots, report",
+                       description="Design a hull and write hull.igs, hull.step (with diffhull[cad]), "
+                                   "hull.stl, offsets.csv, lines.png, hull.png, params.toml, report.json.")
+    inputs(d)
+    d.add_argument("--out", default="diffhull-out", metavar="DIR", help="output folder (default ./diffhull-out)")
+    d.add_argument("--one-side", action="store_true", help="IGES/STEP: the starboard surface only")
+    d.add_argument("--stl-resolution", type=int, nargs=2, default=[48, 240], metavar=("NU", "NV"),
+                   help="STL grid along the stations and along the length (default 48 240)")
     d.set_defaults(func=_design_cmd)
+
+    h = sub.add_parser("hydrostatics", help="print the surface hydrostatics of a design",
+                       description="Design the hull of FILE.toml (or --preset) and print the "
+                                   "hydrostatics of its surface at one or more draughts.")
+    inputs(h, file_positional=True)
+    h.add_argument("--draught", type=float, nargs="+", metavar="D", help="draughts in m (default the design draught)")
+    h.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    h.set_defaults(func=_hydro_cmd)
+
+    pp = sub.add_parser("params", help="print a commented TOML parameter file of a preset",
+                        description="Print a complete, commented parameter file; edit it and run "
+                                    "`diffhull design --params FILE.toml`.")
+    pp.add_argument("--preset", choices=sorted(PRESETS), default="patrol-boat")
+    pp.set_defaults(func=_params_cmd)
+
     args = parser.parse_args(argv)
-    return args.func(args)
+    from ._errors import DesignError, ParameterError
+
+    try:
+        return args.func(args)
+    except ParameterError as err:
+        _err(str(err))
+        return 2
+    except DesignError as err:
+        _err(f"design failed ({type(err).__name__}): {err}")
+        return 1
+    except OSError as err:
+        _err(str(err))
+        return 1
 
 
 if __name__ == "__main__":

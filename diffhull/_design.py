@@ -136,27 +136,9 @@ def _eager_error(hull: Hull, options: DesignOptions) -> DesignError:
             f"(a ship-like waterline needs x increasing inside [0, lwl] and half-breadths >= 0)"
         )
     if code == STATUS.station_infeasible:
-        st = hull.stations
-        lines = []
-        reasons = {
-            1: "needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0): lower deadrise_angle or change "
-               "the area/breadth/draught",
-            2: "needs T_n > k*B/2 (the dead-rise line must stay below the waterline)",
-            3: "the above-water tangents (at the waterline and deck_angle at the deck) do not "
-               "meet between C1 and C2",
-            4: "the deck (deckline_height) must be above the waterline (draught)",
-            5: "a station with zero waterline breadth must have zero area",
-            6: "station points are not finite",
-        }
-        for i in np.nonzero(np.asarray(st.problem))[0]:
-            prob = int(st.problem[i])
-            lines.append(
-                f"station {i} at x={float(st.x[i]):.4g} m (S={float(st.area[i]):.4g} m^2, "
-                f"B={2 * float(st.halfbreadth[i]):.4g} m, T_n={float(st.local_draught[i]):.4g} m, "
-                f"deadrise_angle={np.degrees(np.arctan(float(st.k[i]))):.4g} deg, "
-                f"deckline_height={float(st.deck[i, 1]):.4g} m): {reasons[prob]}"
-            )
-        return cls("infeasible stations:\n  " + "\n  ".join(lines))
+        from ._check import station_problem_lines
+
+        return cls("infeasible stations:\n  " + "\n  ".join(station_problem_lines(hull)))
     if code == STATUS.fit_tolerance:
         md = np.asarray(hull.fits.max_distance)
         worst = int(np.argmax(md))
@@ -167,6 +149,24 @@ def _eager_error(hull: Hull, options: DesignOptions) -> DesignError:
             f"raise n_ctrl (diffhull.choose_n_ctrl finds the smallest that meets it)"
         )
     return cls(STATUS.messages[code])
+
+
+def _warn_conditioning(hull: Hull) -> None:
+    import warnings
+
+    from ._check import CONDITION_WARN
+    from ._errors import ConditioningWarning
+
+    for name, solved in (("SAC", hull.sac), ("waterline", hull.waterline)):
+        cond = float(solved.jacobian_condition)
+        if cond > CONDITION_WARN:  # inf (singular) warns too; NaN means the solve failed
+            warnings.warn(
+                f"the {name} system's Jacobian has condition number {cond:.3g} > {CONDITION_WARN:.0e} "
+                f"at its root: the design is near a fold (SPEC trap 4), so small parameter changes "
+                f"move the curve a lot and gradients through it are large",
+                ConditioningWarning,
+                stacklevel=3,
+            )
 
 
 def design(
@@ -196,7 +196,15 @@ def design(
                     f"params.{name} must be a scalar, got shape {np.shape(getattr(params, name))}; "
                     "use jax.vmap for batches"
                 )
+    if throw and not traced:
+        from ._check import _parameter_problems
+
+        problems = _parameter_problems(params)
+        if problems:
+            raise ParameterError("invalid parameters:\n  " + "\n  ".join(map(str, problems)))
     hull = _design_jit(params, options)
+    if not traced:
+        _warn_conditioning(hull)
     if not throw:
         return hull
     if not traced:

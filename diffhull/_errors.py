@@ -31,6 +31,10 @@ class LoftError(DesignError):
     """The loft (Sec. 3.5) produced a non-finite surface."""
 
 
+class ConditioningWarning(UserWarning):
+    """The SAC or waterline root is ill-conditioned (near a fold): see ``jacobian_condition``."""
+
+
 class STATUS:
     """Integer status codes carried by every `Hull` (``hull.status``), as in ``optx.RESULTS``."""
 

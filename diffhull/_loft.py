@@ -33,7 +33,7 @@ def loft(fits: StationFits, degree_v: int = 3) -> tuple[BSplineSurface, Float[Ar
     mat = basis(knots_v, degree_v, v)  # (n_st, n_st)
     op = lx.MatrixLinearOperator(mat)
     rhs = ctrl.reshape(n_st, -1)
-    solve = jax.vmap(lambda b: lx.linear_solve(op, b, lx.LU()).value, in_axes=1, out_axes=1)
+    solve = jax.vmap(lambda b: lx.linear_solve(op, b, lx.LU(), throw=False).value, in_axes=1, out_axes=1)
     w = solve(rhs).reshape(ctrl.shape)  # (n_st = n_v, n_ctrl = n_u, 3)
     surface = BSplineSurface(
         control_points=jnp.swapaxes(w, 0, 1),

@@ -13,6 +13,15 @@ def pytest_addoption(parser):
     parser.addoption("--slow", action="store_true", default=False, help="run slow tests")
 
 
+SLOW = False
+"""True under --slow (read by the fuzz tests when they are collected)."""
+
+
+def pytest_configure(config):
+    global SLOW
+    SLOW = bool(config.getoption("--slow"))
+
+
 def pytest_collection_modifyitems(config, items):
     if config.getoption("--slow"):
         return

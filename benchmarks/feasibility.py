@@ -1,0 +1,68 @@
+"""Share of the ±30 % neighbourhood of each preset that gives a valid hull.
+
+Every float parameter is scaled by an independent uniform factor in [0.7, 1.3] (interior
+profile nodes move by up to 30 % of the gap to their nearer neighbour), as in the fuzz
+test tests/test_robustness.py; designs run in vmapped batches with ``throw=False`` and
+their status codes are counted.
+
+    python benchmarks/feasibility.py [--n 2000] [--rel 0.3] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import diffhull as dh
+from diffhull._params import PROFILE_FIELDS, SCALAR_FIELDS
+
+
+def sample(base, rng, rel):
+    changes = {name: float(getattr(base, name)) * rng.uniform(1 - rel, 1 + rel) for name in SCALAR_FIELDS}
+    for name in PROFILE_FIELDS:
+        prof = getattr(base, name)
+        x, v = np.asarray(prof.x).copy(), np.asarray(prof.value)
+        for i in range(1, x.size - 1):
+            x[i] += rel * min(x[i] - x[i - 1], x[i + 1] - x[i]) * rng.uniform(-1, 1)
+        changes[name] = dh.Profile(x, v * rng.uniform(1 - rel, 1 + rel, v.size))
+    return dataclasses.replace(base, **changes)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=2000)
+    ap.add_argument("--rel", type=float, default=0.3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--chunk", type=int, default=100)
+    args = ap.parse_args()
+    opts = dh.DesignOptions()
+    run = jax.jit(jax.vmap(lambda p: dh.design(p, opts, throw=False).status))
+    result = {}
+    for preset in ("patrol_boat", "sailing_ship"):
+        base = getattr(dh.presets, preset)()
+        rng = np.random.default_rng(args.seed)
+        counts = collections.Counter()
+        t0 = time.perf_counter()
+        for start in range(0, args.n, args.chunk):
+            draws = [sample(base, rng, args.rel) for _ in range(min(args.chunk, args.n - start))]
+            batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *draws)
+            counts.update(int(s) for s in np.asarray(run(batch)))
+        names = {code: msg.split(":")[0].split(" (")[0] for code, msg in enumerate(dh.STATUS.messages)}
+        result[preset] = {
+            "draws": args.n,
+            "feasible_share": counts[dh.STATUS.successful] / args.n,
+            "status_counts": {f"{code} {names[code]}": c for code, c in sorted(counts.items())},
+            "seconds": round(time.perf_counter() - t0, 1),
+        }
+    print(json.dumps({"rel": args.rel, "seed": args.seed, **result}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

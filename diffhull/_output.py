@@ -1,0 +1,156 @@
+"""Everything the main job writes for a designed hull, into a folder that appears only whole."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import platform
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ._paramfile import OPTION_FIELDS, params_toml
+from ._params import PROFILE_FIELDS, SCALAR_FIELDS
+
+
+def _versions() -> dict[str, str]:
+    from . import __version__
+
+    out = {"python": platform.python_version(), "diffhull": __version__}
+    for pkg in ("jax", "jaxlib", "equinox", "optimistix", "lineax", "numpy",
+                "matplotlib", "trimesh", "cadquery-ocp"):
+        try:
+            out[pkg] = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def params_dict(params) -> dict:
+    """Parameters as plain floats and lists (profiles as ``{"x": [...], "value": [...]}``)."""
+    out: dict = {name: float(getattr(params, name)) for name in SCALAR_FIELDS}
+    for name in PROFILE_FIELDS:
+        prof = getattr(params, name)
+        out[name] = {"x": np.asarray(prof.x).tolist(), "value": np.asarray(prof.value).tolist()}
+    return out
+
+
+def report(hull, options, hydro) -> dict:
+    """The contents of ``report.json``: parameters, options, surface hydrostatics (both
+    sides) at the draught, the SAC/waterline constraint residuals, the surface's
+    deviation from the targets, and the fit distances."""
+    from ._curves import area_and_moment
+    from ._sac import SAC_DEGREE, SAC_KNOTS
+    from ._waterline import WL_DEGREE, WL_KNOTS
+
+    p, c = hull.params, hull.curve_params
+    a_s, m_s = (float(q) for q in area_and_moment(hull.sac.control_points, SAC_KNOTS, SAC_DEGREE))
+    a_w, m_w = (float(q) for q in area_and_moment(hull.waterline.control_points, WL_KNOTS, WL_DEGREE))
+    curves = {
+        "displacement": (float(c.displacement), a_s),
+        "lcb": (float(c.lcb), m_s / a_s),
+        "x_max": (float(c.x_max), float(hull.sac.evaluate(0.5)[0])),
+        "awp": (float(c.awp), 2 * a_w),
+        "lcf": (float(c.lcf), m_w / a_w),
+    }
+    h = hydro.as_dict()
+    surface = {
+        name: {"target": float(getattr(p, name)), "surface": h[name],
+               "deviation": h[name] - float(getattr(p, name))}
+        for name in ("displacement", "lcb", "awp", "lcf")
+    }
+    md = np.asarray(hull.fits.max_distance)
+    return {
+        "parameters": params_dict(p),
+        "options": {name: getattr(options, name) for name in OPTION_FIELDS},
+        "draught": float(p.draught),
+        "hydrostatics": h,
+        "units": "SI: m, m^2, m^3; angles in degrees; hydrostatics of both sides",
+        "status": int(hull.status),
+        "curve_constraints": {
+            "note": "the SAC and waterline against the targets they were solved for "
+                    "(the corrected ones when options.closure is on)",
+            **{k: {"target": t, "achieved": a, "residual": a - t} for k, (t, a) in curves.items()},
+        },
+        "surface_vs_targets": surface,
+        "curve_targets_after_closure": (
+            {name: float(getattr(c, name)) for name in ("displacement", "lcb", "awp", "lcf")}
+            if options.closure else None
+        ),
+        "fit": {
+            "tolerance_m": options.tolerance,
+            "n_ctrl": options.n_ctrl,
+            "degree": options.fit_degree,
+            "station_x_m": np.asarray(hull.stations.x).tolist(),
+            "max_distance_m": md.tolist(),
+            "largest_m": float(md.max()),
+        },
+        "surface": {
+            "control_net": list(np.asarray(hull.surface.control_points).shape[:2]),
+            "degree_u": hull.surface.degree_u,
+            "degree_v": hull.surface.degree_v,
+        },
+        "versions": _versions(),
+    }
+
+
+def write_outputs(
+    hull,
+    options,
+    out: str | Path,
+    *,
+    hydro=None,
+    title: str = "",
+    stl_resolution: tuple[int, int] = (48, 240),
+    both_sides: bool = True,
+) -> list[Path]:
+    """Write hull.igs, hull.step (when OpenCASCADE is installed), hull.stl, offsets.csv,
+    lines.png, hull.png, report.json and params.toml into ``out``.
+
+    Files are written into a temporary folder beside ``out`` and moved into place only
+    when all of them succeeded, so a failure leaves ``out`` as it was. Returns the paths.
+    """
+    from ._cad import have_occ, write_step
+    from ._hydrostatics import hydrostatics
+    from ._iges import write_iges
+    from ._mesh import write_stl
+    from ._offsets import write_offsets
+    from ._plots import plot_hull, plot_lines
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out {str(out)!r} exists and is not a folder")
+    if hydro is None:
+        hydro = hydrostatics(hull)
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".diffhull-", dir=parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
+    try:
+        write_iges(hull.surface, tmp / "hull.igs", both_sides=both_sides, labels=["HULL"])
+        if have_occ():
+            write_step(hull.surface, tmp / "hull.step", both_sides=both_sides)
+        write_stl(hull, tmp / "hull.stl", n_u=stl_resolution[0], n_v=stl_resolution[1])
+        write_offsets(hull, tmp / "offsets.csv")
+        plot_lines(hull, tmp / "lines.png", hydrostatics=hydro)
+        plot_hull(hull, tmp / "hull.png")
+        (tmp / "params.toml").write_text(params_toml(hull.params, options, title=title), encoding="utf-8")
+        (tmp / "report.json").write_text(json.dumps(report(hull, options, hydro), indent=2) + "\n",
+                                         encoding="utf-8")
+        names = sorted(f.name for f in tmp.iterdir())
+        if not out.exists():
+            os.replace(tmp, out)
+        else:
+            for name in names:
+                os.replace(tmp / name, out / name)
+            tmp.rmdir()
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return [out / name for name in names]
+

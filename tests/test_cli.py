@@ -1,0 +1,153 @@
+"""Parameter files, the command line, and the output folder."""
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+import diffhull as dh
+from diffhull._cli import main
+
+
+def _same(a, b):
+    la, lb = jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)
+    return len(la) == len(lb) and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(la, lb))
+
+
+@pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
+def test_params_file_round_trips_exactly(preset):
+    p = getattr(dh.presets, preset)()
+    text = dh.params_toml(p, dh.DesignOptions(n_ctrl=10, closure=True))
+    q, opts = dh.parse_params(text)
+    assert _same(p, q)
+    assert opts == dh.DesignOptions(n_ctrl=10, closure=True)
+    for name in ("displacement", "lcb", "centreline", "deck_angle"):
+        assert name in text
+    assert "[m^3]" in text and "[deg]" in text  # units in the key docs
+
+
+def _patrol_text(**replace):
+    text = dh.params_toml(dh.presets.patrol_boat())
+    lines = text.splitlines()
+    for key, value in replace.items():
+        lines = [f"{key} = {value}" if line.startswith(f"{key} = ") else line for line in lines]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize(
+    "text, needles",
+    [
+        ("beam = 6.0\n" + _patrol_text(), ["unknown key 'beam'"]),
+        ("\n".join(line for line in _patrol_text().splitlines() if not line.startswith("lcf ")),
+         ["missing key 'lcf'"]),
+        (_patrol_text(displacement='"46.6"'), ["displacement = '46.6'", "must be a number"]),
+        (_patrol_text(awp="true"), ["awp = True", "must be a number"]),
+        (_patrol_text(draught="nan"), ["draught = nan", "finite"]),
+        (_patrol_text(lwl="inf"), ["lwl = inf", "finite"]),
+        (_patrol_text(lcb="17.5"), ["lcb = 17.5", "0 < lcb < lwl = 16.7"]),
+        (_patrol_text(sac_area_aft="-1.0"), ["sac_area_aft", "-1", ">= 0"]),
+        (_patrol_text(wl_angle_fore="95.0"), ["wl_angle_fore", "95", "-90 < angle < 90"]),
+        (_patrol_text(displacement="200.0"), ["displacement = 200", "allowed: displacement <"]),
+        (_patrol_text() + "[options]\nn_ctrl = 2\n", ["options.n_ctrl=2", "allowed"]),
+        (_patrol_text() + "[options]\nclosure = 1\n", ["options.closure = 1", "true or false"]),
+        (_patrol_text() + "[options]\nspeed = 1\n", ["unknown key 'options.speed'"]),
+        (_patrol_text().replace("[deck_angle]\nx = [", "[deck_angle]\nx = [0.5, "), ["deck_angle", "must be equal"]),
+        ("displacement = = 3\n", ["not valid TOML"]),
+    ],
+)
+def test_bad_parameter_files_are_rejected_by_name(text, needles):
+    with pytest.raises(dh.ParameterError) as info:
+        dh.parse_params(text, "f.toml")
+    msg = str(info.value)
+    for needle in needles:
+        assert needle in msg, msg
+
+
+def test_bad_file_gives_message_exit_code_and_writes_nothing(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(_patrol_text(lcb="-3.0"))
+    out = tmp_path / "out"
+    assert main(["design", "--params", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "lcb = -3" in err and "0 < lcb < lwl" in err and "Traceback" not in err
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]  # no temporary folder left
+    assert main(["design", "--params", str(tmp_path / "missing.toml"), "--out", str(out)]) == 2
+    assert "cannot read parameter file" in capsys.readouterr().err
+
+
+def test_infeasible_design_exits_nonzero_with_the_reason(tmp_path, capsys):
+    f = tmp_path / "p.toml"
+    f.write_text(_patrol_text(displacement="30.0"))  # in range, but the SAC has no ship-like root
+    assert main(["design", "--params", str(f), "--out", str(tmp_path / "o"), "--no-closure"]) == 1
+    err = capsys.readouterr().err
+    assert "design failed" in err and "displacement=30" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_help_on_every_subcommand(capsys):
+    for argv in (["--help"], ["design", "--help"], ["hydrostatics", "--help"], ["params", "--help"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 0
+        assert "usage: diffhull" in capsys.readouterr().out
+
+
+def test_params_command_prints_a_file_that_designs(tmp_path, capsys):
+    assert main(["params", "--preset", "sailing-ship"]) == 0
+    text = capsys.readouterr().out
+    p, opts = dh.parse_params(text)
+    assert _same(p, dh.presets.sailing_ship())
+    assert opts.closure
+
+
+def test_hydrostatics_command_json(tmp_path, capsys, patrol_hull):
+    f = tmp_path / "p.toml"
+    f.write_text(dh.params_toml(dh.presets.patrol_boat()))
+    assert main(["hydrostatics", str(f), "--no-closure", "--draught", "0.8", "0.89", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["draught"] for r in rows] == [0.8, 0.89]
+    want = dh.hydrostatics(patrol_hull, 0.8).as_dict()
+    assert rows[0] == pytest.approx(want, rel=1e-12)
+    assert main(["hydrostatics", "--preset", "patrol-boat", "--no-closure", "--draught", "-1"]) == 2
+    assert "--draught -1" in capsys.readouterr().err
+
+
+def test_design_command_writes_every_file(tmp_path, capsys, patrol_hull):
+    out = tmp_path / "out"
+    assert main(["design", "--out", str(out), "--no-closure", "--stl-resolution", "24", "80"]) == 0
+    printed = capsys.readouterr().out
+    names = {p.name for p in out.iterdir()}
+    assert names == {"hull.igs", "hull.step", "hull.stl", "offsets.csv", "lines.png", "hull.png",
+                     "report.json", "params.toml"}
+    assert "on surface" in printed and "largest distance" in printed and "wrote 8 files" in printed
+    rep = json.loads((out / "report.json").read_text())
+    h = dh.hydrostatics(patrol_hull).as_dict()
+    assert rep["hydrostatics"] == pytest.approx(h, rel=1e-12)
+    assert rep["draught"] == 0.89 and rep["status"] == 0
+    assert rep["fit"]["largest_m"] <= 0.002
+    assert set(rep["versions"]) >= {"diffhull", "jax", "numpy", "python"}
+    assert all(abs(v["residual"]) < 1e-10 for k, v in rep["curve_constraints"].items() if k != "note")
+    p, _ = dh.load_params(out / "params.toml")
+    assert _same(p, dh.presets.patrol_boat())
+    for name in ("lines.png", "hull.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a second run into the same folder replaces the files, keeping others there
+    (out / "notes.txt").write_text("mine")
+    assert main(["design", "--out", str(out), "--no-closure", "--stl-resolution", "12", "40"]) == 0
+    assert (out / "notes.txt").read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_failing_writer_leaves_the_output_folder_untouched(tmp_path, patrol_hull, monkeypatch):
+    import diffhull._plots
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(diffhull._plots, "plot_hull", boom)
+    out = tmp_path / "out"
+    with pytest.raises(RuntimeError, match="disk full"):
+        dh.write_outputs(patrol_hull, dh.DesignOptions(), out, stl_resolution=(12, 40))
+    assert list(tmp_path.iterdir()) == []
