@@ -36,9 +36,8 @@ def patrol_boat() -> HullParameters:
       then continued with N = 8; penalties keep the curves inside the bounding box,
       the keel at or above the baseline, and q ≥ 2 at every non-degenerate station).
       Measured with ``DesignOptions(n_ctrl=N)``: every station fits within 2 mm for
-      N = 9 (largest distance 1.377 mm, status 0, re-measured after the underwater
-      sampling's linear term became √(1 + k²)·b; 1.39 mm before) and N = 8 (1.29 mm,
-      status 0, measured before that change and not re-measured); min
+      N = 9 (largest distance 1.377 mm, status 0) and N = 8 (1.272 mm, status 0; both
+      re-measured after the underwater sampling's linear term became √(1 + k²)·b); min
       q = 2.73. With fewer control points the 2 mm tolerance is NOT met
       (measured: N = 7 2.57 mm, N = 6 8.09 mm, N = 5 16.9 mm, status 7).
     - Centreline: keel on the baseline at x = 8 m (the interpolant dips at most 3 mm

@@ -157,7 +157,9 @@ def _outcome(p, opts, with_gradient=True):
         warnings.simplefilter("ignore", dh.ConditioningWarning)
         dh.design(p, opts)
     assert _names_a_parameter(str(info.value)), str(info.value)
-    problems = dh.check(p, opts)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", dh.ConditioningWarning)
+        problems = dh.check(p, opts)
     assert problems and all(_names_a_parameter(str(pr)) for pr in problems)
     return "error"
 
@@ -220,3 +222,14 @@ def test_fuzz_wide_ranges(data):
         deck_angle=dh.Profile([0.0, 1.0], [u(30.0, 150.0), u(30.0, 150.0)]),
     )
     _outcome(p, dh.DesignOptions(), with_gradient=False)
+
+
+def test_fuzz_success_path_is_exercised():
+    # the ±30 % neighbourhood is almost all infeasible (README), so the success branch of
+    # `_outcome` is exercised here, where about a third of the draws are feasible
+    from conftest import perturbed
+
+    rng = np.random.default_rng(7)
+    outcomes = [_outcome(perturbed(dh.presets.patrol_boat(), rng, 0.003), dh.DesignOptions())
+                for _ in range(30)]
+    assert outcomes.count("ok") >= 5 and outcomes.count("error") >= 1, outcomes
