@@ -84,3 +84,31 @@ def test_hydrostatics_jacobian_randomised_design():
 @pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
 def test_hydrostatics_jacobian_with_closure(preset):
     _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE, closure=True), modes=("rev",))
+
+
+def test_closure_directional_derivatives_match_finite_differences():
+    """Closure on, both modes: J·d by jvp (forward) and wᵀJ·d from the reverse-mode
+    gradient of wᵀf, against central differences along random directions d (the full
+    Jacobians with closure are the --slow tests above)."""
+    p = dh.presets.sailing_ship()
+    opts = dh.DesignOptions(**BASE, closure=True)
+    flat, unflat, names = _flat(p)
+    free = np.array([not (flat[j] == 0.0 and ("sac_area" in n or "wl_halfbreadth" in n
+                                               or "deckline_halfbreadth.value" in n))
+                     and not (".x[" in n and flat[j] in (0.0, 1.0)) for j, n in enumerate(names)])
+    f = jax.jit(lambda v: _vector(unflat(v), opts))
+    f0 = np.asarray(f(flat))
+    scale = np.abs(f0) + 1e-3
+    rng = np.random.default_rng(3)
+    w = rng.standard_normal(f0.size) / scale
+    jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,))[1])
+    grad = jax.jit(jax.grad(lambda v: jnp.dot(w, _vector(unflat(v), opts))))(flat)
+    for _ in range(2):
+        d = rng.standard_normal(flat.size) * free * np.maximum(np.abs(flat), 1.0)
+        h = 1e-6
+        fd = (np.asarray(f(flat + h * d)) - np.asarray(f(flat - h * d))) / (2 * h)
+        fwd = np.asarray(jvp(flat, d))
+        assert np.all(np.isfinite(fwd)) and np.all(np.isfinite(grad))
+        np.testing.assert_allclose(fwd / scale, fd / scale, rtol=1e-5, atol=1e-6)
+        g = np.asarray(grad) * d
+        assert abs(g.sum() - np.dot(w, fd)) <= 1e-5 * np.sum(np.abs(g))  # relative to the terms' size
