@@ -67,8 +67,11 @@ def _check(params, opts, modes=("fwd", "rev")):
                                        err_msg=f"{mode} d/d{name}")
 
 
-# Only the sailing-ship case was run to completion in the session that wrote these (about
-# six minutes each on 2 cores); the others are marked slow until verified: run with --slow.
+# Full Jacobians cost several minutes each on 2 cores, so only the sailing-ship case is in the
+# default suite. With --slow (run on 2026-12-13): the patrol-boat case (fwd and rev) and the
+# randomised design (rev) passed; the two closure cases had not finished after 60 minutes and
+# are unverified. Closure is checked in the default suite along random directions, both modes
+# (test_closure_directional_derivatives_match_finite_differences).
 @pytest.mark.parametrize("preset", ["sailing_ship", pytest.param("patrol_boat", marks=pytest.mark.slow)])
 def test_hydrostatics_jacobians_match_finite_differences(preset):
     _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE))
