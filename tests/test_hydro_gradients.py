@@ -94,23 +94,27 @@ def test_closure_directional_derivatives_match_finite_differences():
     gradient of wᵀf, against central differences along random directions d (the full
     Jacobians with closure are the --slow tests above)."""
     p = dh.presets.sailing_ship()
-    opts = dh.DesignOptions(**BASE, closure=True)
+    # small static sizes keep the closure's compiled graph (designs inside a fixed point,
+    # differentiated both ways) cheap; the derivatives are exact for any sizes
+    opts = dh.DesignOptions(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6,
+                            fit_iterations=3, projection_steps=1, tolerance=1.0, closure=True)
     flat, unflat, names = _flat(p)
     free = np.array([not (flat[j] == 0.0 and ("sac_area" in n or "wl_halfbreadth" in n
                                                or "deckline_halfbreadth.value" in n))
                      and not (".x[" in n and flat[j] in (0.0, 1.0)) for j, n in enumerate(names)])
-    f = jax.jit(lambda v: _vector(unflat(v), opts))
-    f0 = np.asarray(f(flat))
+    # one compiled jvp gives both f (for the differences) and J·d
+    jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,)))
+    zero = np.zeros_like(flat)
+    f0 = np.asarray(jvp(flat, zero)[0])
     scale = np.abs(f0) + 1e-3
     rng = np.random.default_rng(3)
     w = rng.standard_normal(f0.size) / scale
-    jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,))[1])
     grad = jax.jit(jax.grad(lambda v: jnp.dot(w, _vector(unflat(v), opts))))(flat)
     for _ in range(2):
         d = rng.standard_normal(flat.size) * free * np.maximum(np.abs(flat), 1.0)
         h = 1e-6
-        fd = (np.asarray(f(flat + h * d)) - np.asarray(f(flat - h * d))) / (2 * h)
-        fwd = np.asarray(jvp(flat, d))
+        fd = (np.asarray(jvp(flat + h * d, zero)[0]) - np.asarray(jvp(flat - h * d, zero)[0])) / (2 * h)
+        fwd = np.asarray(jvp(flat, d)[1])
         assert np.all(np.isfinite(fwd)) and np.all(np.isfinite(grad))
         np.testing.assert_allclose(fwd / scale, fd / scale, rtol=1e-5, atol=1e-6)
         g = np.asarray(grad) * d
