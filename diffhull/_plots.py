@@ -19,12 +19,22 @@ def _pyplot():
     return plt
 
 
+def _curve_panel(ax, curve, knots, degree, t, label, ylabel):
+    """A curve (SAC or waterline) and its control polygon; returns its area and moment."""
+    from ._curves import area_and_moment
+
+    pts, cp = np.asarray(curve.evaluate(t)), np.asarray(curve.control_points)
+    ax.plot(pts[:, 0], pts[:, 1], "k", label=label)
+    ax.plot(cp[:, 0], cp[:, 1], "o--", color="0.6", ms=3, lw=0.7, label="control polygon")
+    ax.set(xlabel="x [m]", ylabel=ylabel)
+    return (float(q) for q in area_and_moment(curve.control_points, knots, degree))
+
+
 def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     """Lines plan of a `Hull` (as the paper's Figs. 8, 9, 12): body plan (aft stations
     left, fore stations right), profile, half-breadth plan, and the SAC and waterline
     curves with their targets. Saves a PNG when ``path`` is given; returns the figure."""
     plt = _pyplot()
-    from ._curves import area_and_moment
     from ._sac import SAC_DEGREE, SAC_KNOTS
     from ._waterline import WL_DEGREE, WL_KNOTS
 
@@ -78,27 +88,17 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
 
     # SAC and waterline with their targets
     t = np.linspace(0, 1, 300)
-    a_s, m_s = (float(q) for q in area_and_moment(hull.sac.control_points, SAC_KNOTS, SAC_DEGREE))
-    sac = np.asarray(hull.sac.evaluate(t))
-    cps = np.asarray(hull.sac.control_points)
     ax = fig.add_subplot(gs[2, 0])
-    ax.plot(sac[:, 0], sac[:, 1], "k", label="SAC")
-    ax.plot(cps[:, 0], cps[:, 1], "o--", color="0.6", ms=3, lw=0.7, label="control polygon")
+    a_s, m_s = _curve_panel(ax, hull.sac, SAC_KNOTS, SAC_DEGREE, t, "SAC", "area [m²]")
     ax.axvline(float(p.x_max), color="r", lw=0.8, ls=":", label=f"XMAX target {float(p.x_max):g} m")
     ax.axvline(m_s / a_s, color="g", lw=0.8, label=f"LCB {m_s / a_s:.4f} m (target {float(p.lcb):g})")
-    ax.set(title=f"sectional area curve: Disp {a_s:.4f} m³ (target {float(p.displacement):g})",
-           xlabel="x [m]", ylabel="area [m²]")
+    ax.set_title(f"sectional area curve: Disp {a_s:.4f} m³ (target {float(p.displacement):g})")
     ax.legend(fontsize=7)
 
-    a_w, m_w = (float(q) for q in area_and_moment(hull.waterline.control_points, WL_KNOTS, WL_DEGREE))
-    wl = np.asarray(hull.waterline.evaluate(t))
-    cpw = np.asarray(hull.waterline.control_points)
     ax = fig.add_subplot(gs[2, 1])
-    ax.plot(wl[:, 0], wl[:, 1], "k", label="waterline")
-    ax.plot(cpw[:, 0], cpw[:, 1], "o--", color="0.6", ms=3, lw=0.7, label="control polygon")
+    a_w, m_w = _curve_panel(ax, hull.waterline, WL_KNOTS, WL_DEGREE, t, "waterline", "half-breadth [m]")
     ax.axvline(m_w / a_w, color="g", lw=0.8, label=f"LCF {m_w / a_w:.4f} m (target {float(p.lcf):g})")
-    ax.set(title=f"waterline: AWP {2 * a_w:.4f} m² (target {float(p.awp):g})",
-           xlabel="x [m]", ylabel="half-breadth [m]")
+    ax.set_title(f"waterline: AWP {2 * a_w:.4f} m² (target {float(p.awp):g})")
     ax.legend(fontsize=7)
 
     ax = fig.add_subplot(gs[2, 2])

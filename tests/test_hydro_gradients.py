@@ -1,6 +1,5 @@
 """End-to-end derivatives: every Hydrostatics field w.r.t. every float parameter."""
 
-import dataclasses
 
 import jax
 import jax.numpy as jnp
