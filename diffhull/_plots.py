@@ -39,6 +39,8 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     from ._waterline import WL_DEGREE, WL_KNOTS
 
     p, s = hull.params, hull.surface
+    tgt = hull.curve_params  # the curves' own targets: p's, or closure's corrected ones
+    closed = any(float(getattr(tgt, n)) != float(getattr(p, n)) for n in ("displacement", "lcb", "awp", "lcf"))
     T, L = float(p.draught), float(p.lwl)
     u = np.linspace(0, 1, 200)
     v = np.linspace(0, 1, 400)
@@ -90,15 +92,15 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     t = np.linspace(0, 1, 300)
     ax = fig.add_subplot(gs[2, 0])
     a_s, m_s = _curve_panel(ax, hull.sac, SAC_KNOTS, SAC_DEGREE, t, "SAC", "area [m²]")
-    ax.axvline(float(p.x_max), color="r", lw=0.8, ls=":", label=f"XMAX target {float(p.x_max):g} m")
-    ax.axvline(m_s / a_s, color="g", lw=0.8, label=f"LCB {m_s / a_s:.4f} m (target {float(p.lcb):g})")
-    ax.set_title(f"sectional area curve: Disp {a_s:.4f} m³ (target {float(p.displacement):g})")
+    ax.axvline(float(tgt.x_max), color="r", lw=0.8, ls=":", label=f"XMAX target {float(tgt.x_max):g} m")
+    ax.axvline(m_s / a_s, color="g", lw=0.8, label=f"LCB {m_s / a_s:.4f} m (target {float(tgt.lcb):.4f})")
+    ax.set_title(f"sectional area curve: Disp {a_s:.4f} m³ (target {float(tgt.displacement):.4f})")
     ax.legend(fontsize=7)
 
     ax = fig.add_subplot(gs[2, 1])
     a_w, m_w = _curve_panel(ax, hull.waterline, WL_KNOTS, WL_DEGREE, t, "waterline", "half-breadth [m]")
-    ax.axvline(m_w / a_w, color="g", lw=0.8, label=f"LCF {m_w / a_w:.4f} m (target {float(p.lcf):g})")
-    ax.set_title(f"waterline: AWP {2 * a_w:.4f} m² (target {float(p.awp):g})")
+    ax.axvline(m_w / a_w, color="g", lw=0.8, label=f"LCF {m_w / a_w:.4f} m (target {float(tgt.lcf):.4f})")
+    ax.set_title(f"waterline: AWP {2 * a_w:.4f} m² (target {float(tgt.awp):.4f})")
     ax.legend(fontsize=7)
 
     ax = fig.add_subplot(gs[2, 2])
@@ -107,6 +109,7 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
         h = hydrostatics
         rows = [
             ("surface at T", "value", "target"),
+            *([("(curve targets corrected by closure)", "", "")] if closed else []),
             ("displacement m³", f"{float(h.displacement):.4f}", f"{float(p.displacement):g}"),
             ("LCB m", f"{float(h.lcb):.4f}", f"{float(p.lcb):g}"),
             ("AWP m²", f"{float(h.awp):.4f}", f"{float(p.awp):g}"),
