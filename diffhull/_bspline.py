@@ -99,6 +99,82 @@ def basis(
     return _basis_set(knots, degree, t, (deriv,))[0]
 
 
+class SpanPolynomials:
+    """The basis of a static knot vector as one polynomial per knot span.
+
+    On span ``[u_s, u_{s+1})`` of width ``h`` each ``N_{i,p}`` is a degree-``p``
+    polynomial in the local coordinate ``w = (t − u_s)/h`` (NURBS Book §2.2); its
+    coefficients are built once in NumPy by running the Cox–de Boor recursion
+    (Eq. 2.5) on polynomials. A curve is then evaluated by a gather of its span's
+    coefficients and Horner's rule in ``w``: no recursion on traced values and small
+    intermediates, where the same curve is evaluated many times (the fit's
+    projections). Equal to `basis` to rounding (tested). A trace-time constant, not
+    a pytree: its arrays are NumPy.
+
+    Attributes: ``table`` ``(n_spans, n, p + 1)``, the coefficient of ``w^k`` of
+    ``N_i`` on each non-empty span; ``row_of_span``, the table row of each knot-span
+    index (`find_span` never returns an empty span); ``left`` and ``inv_width`` of
+    each span.
+    """
+
+    def __init__(self, knots, degree: int):
+        k = np.asarray(knots, dtype=float)
+        m = k.shape[0]
+        n = m - degree - 1
+        spans = [s for s in range(degree, n) if k[s + 1] > k[s]]
+        table = np.zeros((len(spans), n, degree + 1))
+        poly = np.polynomial.polynomial
+        for j, s in enumerate(spans):
+            h = k[s + 1] - k[s]
+            funcs = {s: np.ones(1)}
+            for d in range(1, degree + 1):
+                new = {}
+                for i in range(s - d, s + 1):
+                    acc = np.zeros(1)
+                    den = k[i + d] - k[i]
+                    if i in funcs and den > 0:
+                        acc = poly.polyadd(acc, poly.polymul([(k[s] - k[i]) / den, h / den], funcs[i]))
+                    den = k[i + d + 1] - k[i + 1]
+                    if i + 1 in funcs and den > 0:
+                        lin = [(k[i + d + 1] - k[s]) / den, -h / den]
+                        acc = poly.polyadd(acc, poly.polymul(lin, funcs[i + 1]))
+                    new[i] = acc
+                funcs = new
+            for i, c in funcs.items():
+                table[j, i, : c.shape[0]] = c
+        self.table = table
+        self.row_of_span = np.zeros(m - 1, dtype=np.int32)
+        self.row_of_span[spans] = np.arange(len(spans), dtype=np.int32)
+        self.left = k[spans]
+        self.inv_width = 1.0 / (k[np.asarray(spans) + 1] - k[spans])
+        self.knots = k
+        self.degree = degree
+
+    def curve(
+        self, control_points: Float[Array, "n dim"], t: Float[ArrayLike, " k"], derivs=(0,)
+    ) -> list[Float[Array, "k dim"]]:
+        """``[C^(r)(t) for r in derivs]`` of ``C = Σ N_i P_i`` at 1-D ``t``.
+
+        The control points are folded into each span's polynomial first; each point
+        then gathers its span's ``(p + 1)·dim`` coefficients and runs Horner's rule on
+        ``w`` (derivative ``r`` carries ``h^−r``)."""
+        t = jnp.asarray(t, float)
+        p = self.degree
+        row = jnp.asarray(self.row_of_span)[find_span(jnp.asarray(self.knots), p, t)]
+        inv_h = jnp.asarray(self.inv_width)[row]
+        w = (t - jnp.asarray(self.left)[row]) * inv_h
+        span_coeffs = jnp.einsum("sik,id->skd", self.table, control_points)
+        coeffs = span_coeffs[row]  # (k, p + 1, dim)
+        out = []
+        for r in derivs:
+            acc = jnp.zeros_like(coeffs[:, 0])
+            for k in range(p, r - 1, -1):
+                fall = float(np.prod(np.arange(k - r + 1, k + 1)))
+                acc = acc * w[:, None] + fall * coeffs[:, k]
+            out.append(acc * (inv_h**r)[:, None] if r else acc)
+        return out
+
+
 def clamped_uniform_knots(n_ctrl: int, degree: int) -> np.ndarray:
     """Clamped knot vector on [0, 1] with uniformly spaced interior knots."""
     if n_ctrl < degree + 1:

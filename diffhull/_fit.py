@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._bspline import basis, basis_derivatives, clamped_uniform_knots
+from ._bspline import SpanPolynomials, basis, clamped_uniform_knots
 from ._params import DesignOptions
 from ._stations import Stations
 
@@ -41,7 +41,7 @@ def centripetal(points: Float[Array, "n 2"], exponent: float = 0.5) -> Float[Arr
     return c / c[-1]
 
 
-def _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl):
+def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
     """Least squares with exact end points and end tangent directions (P&T §9.4.2).
 
     The first and last control points are the end samples; the second and the
@@ -57,7 +57,8 @@ def _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl):
     function) the triangular solves give inf/NaN control points; the station then fails
     its tolerance check (NaN ≤ tolerance is False), so the status says so.
     """
-    a = basis(knots, degree, t)  # (n_pts, n_ctrl)
+    a = basis(spline.knots, spline.degree, t)  # (n_pts, n_ctrl)
+    n_ctrl = a.shape[-1]
     q0, qn = points[0], points[-1]
     rhs = points - (a[:, :2].sum(-1, keepdims=True) * q0) - (a[:, -2:].sum(-1, keepdims=True) * qn)
     q, r = jnp.linalg.qr(a[:, 2 : n_ctrl - 2])
@@ -78,13 +79,12 @@ def _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl):
     )
 
 
-def _project(t, points, ctrl, knots, degree, steps):
+def _project(t, points, ctrl, spline: SpanPolynomials, steps):
     """Newton on ``(C(t) − Q)·C'(t) = 0`` per sample (Eq. 20), end samples held at 0 and 1."""
-    max_step = 0.5 / (ctrl.shape[0] - degree)
+    max_step = 0.5 / (ctrl.shape[0] - spline.degree)
 
     def newton(_, t):
-        n0, n1, n2 = basis_derivatives(knots, degree, t, 2)
-        c, c1, c2 = n0 @ ctrl, n1 @ ctrl, n2 @ ctrl
+        c, c1, c2 = spline.curve(ctrl, t, (0, 1, 2))
         r = c - points
         f = jnp.sum(r * c1, -1)
         df = jnp.sum(c1 * c1, -1) + jnp.sum(r * c2, -1)
@@ -98,7 +98,7 @@ def _project(t, points, ctrl, knots, degree, steps):
     return t.at[0].set(0.0).at[-1].set(1.0)
 
 
-def fit_station(points, d0, d1, straight, knots, degree: int, n_ctrl: int, options: DesignOptions):
+def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: DesignOptions):
     """One station: centripetal start, then ``fit_iterations`` sweeps of project-and-refit.
 
     The sweeps are unrolled for a fixed count (a ``fori_loop``), so the fit is a smooth
@@ -114,14 +114,15 @@ def fit_station(points, d0, d1, straight, knots, degree: int, n_ctrl: int, optio
     t = jnp.where(straight, t_chord, centripetal(points))
 
     def sweep(_, t):
-        ctrl = _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl)
-        t = _project(t, points, ctrl, knots, degree, options.projection_steps)
+        ctrl = _constrained_lsq(t, points, d0, d1, spline)
+        t = _project(t, points, ctrl, spline, options.projection_steps)
         return jnp.where(straight, t_chord, t)
 
     t = jax.lax.fori_loop(0, options.fit_iterations, sweep, t)
-    ctrl = _constrained_lsq(t, points, d0, d1, knots, degree, n_ctrl)
-    t = _project(t, points, ctrl, knots, degree, options.projection_steps)
-    r = basis(knots, degree, t) @ ctrl - points
+    ctrl = _constrained_lsq(t, points, d0, d1, spline)
+    t = _project(t, points, ctrl, spline, options.projection_steps)
+    (r,) = spline.curve(ctrl, t)
+    r = r - points
     dist = jnp.sqrt(jnp.sum(r**2, -1) + 1e-300)
     return ctrl, t, dist
 
@@ -130,7 +131,8 @@ def fit_stations(stations: Stations, options: DesignOptions) -> StationFits:
     """Fit every station with the same degree, control-point count and knots (Sec. 3.4)."""
     degree, n_ctrl = options.fit_degree, options.n_ctrl
     knots = clamped_uniform_knots(n_ctrl, degree)
-    fit = jax.vmap(lambda q, a, b, s: fit_station(q, a, b, s, knots, degree, n_ctrl, options))
+    spline = SpanPolynomials(knots, degree)
+    fit = jax.vmap(lambda q, a, b, s: fit_station(q, a, b, s, spline, options))
     ctrl2, t, dist = fit(
         stations.points, stations.tangent_keel, stations.tangent_deck, stations.straight
     )

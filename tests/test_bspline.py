@@ -5,7 +5,7 @@ import pytest
 from scipy.interpolate import BSpline
 
 import diffhull as dh
-from diffhull._bspline import averaged_knots, clamped_uniform_knots
+from diffhull._bspline import SpanPolynomials, averaged_knots, clamped_uniform_knots
 
 
 def _random_knots(rng, n_ctrl, degree):
@@ -74,3 +74,26 @@ def test_basis_is_differentiable_in_t():
     t0 = 0.37
     g = jax.grad(f)(t0)
     np.testing.assert_allclose(g, dh.basis(knots, 3, t0, 1) @ cp, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "knots, degree",
+    [
+        (clamped_uniform_knots(9, 3), 3),
+        (np.array([0, 0, 0, 0.2, 0.2, 0.5, 1, 1, 1.0]), 2),  # a double interior knot
+        (clamped_uniform_knots(12, 5), 5),
+    ],
+)
+def test_span_polynomials_match_scipy_curve_and_derivatives(knots, degree):
+    """`SpanPolynomials.curve` (the fit's projection kernel) against SciPy's BSpline,
+    value and first two derivatives, at knots, span interiors and both ends."""
+    sp = SpanPolynomials(knots, degree)
+    n = len(knots) - degree - 1
+    cp = np.random.default_rng(3).normal(size=(n, 2))
+    t = np.unique(np.concatenate([np.linspace(0, 1, 401), knots]))
+    ref = BSpline(knots, cp, degree)
+    got = sp.curve(jnp.asarray(cp), jnp.asarray(t), (0, 1, 2))
+    for r in range(3):
+        want = ref(t, nu=r) if r <= degree else np.zeros_like(got[r])
+        scale = max(1.0, np.max(np.abs(want)))
+        np.testing.assert_allclose(np.asarray(got[r]), want, rtol=0, atol=1e-12 * scale)
