@@ -150,6 +150,11 @@ class SpanPolynomials:
         self.knots = k
         self.degree = degree
 
+    def _locate(self, t):
+        row = jnp.asarray(self.row_of_span)[find_span(jnp.asarray(self.knots), self.degree, t)]
+        inv_h = jnp.asarray(self.inv_width)[row]
+        return row, (t - jnp.asarray(self.left)[row]) * inv_h, inv_h
+
     def curve(
         self, control_points: Float[Array, "n dim"], t: Float[ArrayLike, " k"], derivs=(0,)
     ) -> list[Float[Array, "k dim"]]:
@@ -160,9 +165,7 @@ class SpanPolynomials:
         ``w`` (derivative ``r`` carries ``h^−r``)."""
         t = jnp.asarray(t, float)
         p = self.degree
-        row = jnp.asarray(self.row_of_span)[find_span(jnp.asarray(self.knots), p, t)]
-        inv_h = jnp.asarray(self.inv_width)[row]
-        w = (t - jnp.asarray(self.left)[row]) * inv_h
+        row, w, inv_h = self._locate(t)
         span_coeffs = jnp.einsum("sik,id->skd", self.table, control_points)
         coeffs = span_coeffs[row]  # (k, p + 1, dim)
         out = []
