@@ -255,6 +255,27 @@ def test_input_errors():
         jax.jit(lambda v: holtrop_mennen(**{**EXAMPLE, "speed": v}).total)(-1.0).block_until_ready()
 
 
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (dict(lwl=-205.0), "lwl must be > 0"),
+        (dict(wetted_area=-1.0), "wetted_area must be > 0"),
+        (dict(cm=1.2), "cm must satisfy"),
+        (dict(k2=0.5), "k2 must be >= 1"),
+        (dict(lcb_percent=-17.0), "positive length of run"),
+        (dict(at=400.0), "at must be <="),
+        (dict(hb=9.5), "hb must be <"),
+        (dict(displacement=62000.0), "C_P"),
+    ],
+)
+def test_traced_out_of_range_inputs_raise_not_nan(change, match):
+    """Under jit the eager range checks cannot run; the same ranges fail at run time."""
+    args = {**EXAMPLE, "wetted_area": 7381.45, **change}
+    with pytest.raises(Exception, match=match):
+        jax.block_until_ready(jax.jit(lambda a: holtrop_mennen(**a).total)(args))
+    jax.block_until_ready(jax.jit(lambda a: holtrop_mennen(**a).total)({**EXAMPLE}))  # in range
+
+
 # ---------------------------------------------------------------- ITTC-1957 friction
 
 

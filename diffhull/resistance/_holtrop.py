@@ -242,8 +242,8 @@ def holtrop_mennen(
 
     **Returns:** a `HoltropMennen`. Pure `jnp`, jit-able, vmappable and differentiable
     in every argument. Concrete values out of range raise ``ValueError`` naming the
-    argument, its value and the allowed range; with traced values ``speed <= 0`` and the
-    C_P / lcb domain raise at run time through `eqx.error_if`. No range of validity is
+    argument, its value and the allowed range; traced values out of the same ranges
+    raise at run time through `eqx.error_if` (naming the argument and its range). No range of validity is
     enforced: above Fn ≈ 0.5 the 1982 wave formula is used outside the data it was
     fitted to (Holtrop 1984 re-fitted that range).
     """
@@ -271,6 +271,17 @@ def _holtrop(x: dict, wetted_given: bool) -> HoltropMennen:
         x[k] for k in ("abt", "hb", "at", "sapp", "k2", "c_stern", "rho", "nu", "g")
     )
     v = eqx.error_if(x["speed"], x["speed"] <= 0, "holtrop_mennen: speed must be > 0 m/s")
+    # the eager checks of `_validate` again, for traced inputs (run-time errors, no NaN)
+    positive = ["lwl", "beam", "draught_fore", "draught_aft", "displacement", "rho", "nu", "g"]
+    positive += ["wetted_area"] if wetted_given else []
+    for name in positive:
+        L = eqx.error_if(L, x[name] <= 0, f"holtrop_mennen: {name} must be > 0")
+    for name in ("abt", "hb", "at", "sapp"):
+        L = eqx.error_if(L, x[name] < 0, f"holtrop_mennen: {name} must be >= 0")
+    L = eqx.error_if(L, (cm <= 0) | (cm > 1), "holtrop_mennen: cm must satisfy 0 < cm <= 1")
+    L = eqx.error_if(L, (cwp <= 0) | (cwp >= 1), "holtrop_mennen: cwp must satisfy 0 < cwp < 1")
+    L = eqx.error_if(L, k2 < 1, "holtrop_mennen: k2 must be >= 1 (it is the factor 1 + k2)")
+    L = eqx.error_if(L, 1 + 0.003 * c_stern <= 0, "holtrop_mennen: c_stern must be > -333")
     t = 0.5 * (tf + ta)
     cb = disp / (L * B * t)
     cp = cb / cm
@@ -290,6 +301,18 @@ def _holtrop(x: dict, wetted_given: bool) -> HoltropMennen:
 
     # form factor 1 + k1, with the length of the run L_R
     lr = L * (1 - cp + 0.06 * cp * lcb / (4 * cp - 1))
+    lr = eqx.error_if(
+        lr, lr <= 0, "holtrop_mennen: lcb_percent must give a positive length of run L_R"
+    )
+    at = eqx.error_if(
+        at, at > B * t * cm, "holtrop_mennen: at must be <= the midship section area beam·T·cm"
+    )
+    hb = eqx.error_if(
+        hb,
+        (abt > 0) & (hb >= tf - 0.25 * jnp.sqrt(jnp.maximum(abt, 0.0))),
+        "holtrop_mennen: hb must be < draught_fore - 0.25·√abt (the bulb's centre under "
+        "the waterline)",
+    )
     tl = t / L
     c12 = jnp.where(
         tl > 0.05,
