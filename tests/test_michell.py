@@ -250,3 +250,105 @@ def test_patrol_boat(patrol_hull):
     h = 1e-5
     fd = float(f(surface.control_points + h * d) - f(surface.control_points - h * d)) / (2 * h)
     assert float(np.sum(grad * d)) == pytest.approx(fd, rel=1e-6)
+
+
+# ---------------------------------------------------------------------------------------
+# Independent reference 2: a multi-span bicubic hull cut inside a knot span.
+# x = L·v and z = D·u exactly (control x and z at the Greville abscissae), so
+# Y(x, z) = Σ_ij y_ij N_i(z/D) M_j(x/L) and the amplitude factorises per basis pair:
+#   A(λ) = (1/L) Σ_ij y_ij Z_i(κ) X_j(q),  Z_i = ∫₀ᵀ N_i(z/D) e^{κ(z−T)} dz,
+#   X_j = ∫₀ᴸ M_j'(x/L) e^{iqx} dx.
+# The pieces are SciPy's PPoly of each basis function, integrated exactly per polynomial
+# piece by repeated integration by parts (∫P e^{sx} = [e^{sx} Σ_k (−1)^k P⁽ᵏ⁾/s^{k+1}])
+# where |s|·h > 1, and by 24-point Gauss–Legendre (exact to rounding) where it is small;
+# the λ integral in λ = cosh s up to λ = 400 by composite Gauss–Legendre, 48 000 nodes
+# (≥ 7 per oscillation; halving or doubling the panels changes it by < 1e-15; the
+# integrand decays as λ⁻⁵, so the rest beyond 400 is ~1e-11 of the total). The waterline z = T cuts the second
+# of three u-spans; v has six spans. Shares nothing with the implementation.
+# ---------------------------------------------------------------------------------------
+
+MS_L, MS_D, MS_T = 4.0, 0.40, 0.25
+
+
+def _multispan_net():
+    nu, nv, p = 6, 9, 3
+    ku = np.concatenate([np.zeros(p + 1), np.linspace(0, 1, nu - p + 1)[1:-1], np.ones(p + 1)])
+    kv = np.concatenate([np.zeros(p + 1), np.linspace(0, 1, nv - p + 1)[1:-1], np.ones(p + 1)])
+    gu = np.array([ku[i + 1 : i + p + 1].mean() for i in range(nu)])
+    gv = np.array([kv[j + 1 : j + p + 1].mean() for j in range(nv)])
+    rng = np.random.default_rng(11)
+    shape_v = np.sin(np.pi * gv) ** 0.8 * (1 + 0.15 * rng.uniform(-1, 1, nv))
+    shape_u = (0.35 + 0.65 * np.sqrt(gu)) * (1 + 0.1 * rng.uniform(-1, 1, nu))
+    y = 0.2 * shape_u[:, None] * shape_v[None, :]
+    y[:, 0] = y[:, -1] = 0.0  # closed ends: no transom
+    cp = np.stack(np.broadcast_arrays(MS_L * gv[None, :], y, MS_D * gu[:, None]), -1)
+    return cp, ku, kv, p
+
+
+def _piece_integral(c, a, b, s, ref):
+    """∫ₐᵇ P(x) e^{s(x−ref)} dx for P = Σ c_k (x − a)^(p−k) (PPoly order), for an array of
+    ``s``; with Re s·(x − ref) ≤ 0 on the piece nothing overflows."""
+    poly = np.poly1d(c)
+    h = b - a
+    big = np.abs(s) * h > 1.0
+    sb = np.where(big, s, 1.0)
+    ibp, d = 0.0, poly
+    for k in range(poly.order + 1):
+        ibp = ibp + (-1) ** k / sb ** (k + 1) * (
+            d(h) * np.exp(sb * (b - ref)) - d(0.0) * np.exp(sb * (a - ref))
+        )
+        d = d.deriv()
+    xg, wg = np.polynomial.legendre.leggauss(24)
+    xx = 0.5 * h * (xg + 1)
+    ss = np.where(big, 0.0, s)[..., None]
+    gauss = 0.5 * h * np.sum(wg * poly(xx) * np.exp(ss * (a + xx - ref)), -1)
+    return np.where(big, ibp, gauss)
+
+
+def _basis_pieces(knots, p, n, scale, deriv):
+    from scipy.interpolate import BSpline as SciBSpline, PPoly
+
+    out = []
+    for i in range(n):
+        spl = SciBSpline(knots * scale, np.eye(n)[i], p)
+        out.append(PPoly.from_spline(spl.derivative(deriv) if deriv else spl))
+    return out
+
+
+def multispan_rw_scipy(u, rho=RHO, panels=3000):
+    cp, ku, kv, p = _multispan_net()
+    y = cp[..., 1]
+    k0 = G / u**2
+
+    def integral(pp, s, ref, upper):  # Σ over pieces of ∫ N(x) e^{s(x − ref)} dx
+        tot = 0.0
+        for j in range(len(pp.x) - 1):
+            a, b = pp.x[j], min(pp.x[j + 1], upper)
+            if b > a:
+                tot = tot + _piece_integral(pp.c[:, j], a, b, s, ref)
+        return tot
+
+    # λ = cosh s on [0, acosh 400]: composite 16-point Gauss–Legendre, 3000 panels
+    xg, wg = np.polynomial.legendre.leggauss(16)
+    edges = np.linspace(0.0, math.acosh(400.0), panels + 1)
+    half = 0.5 * np.diff(edges)
+    sn = ((edges[:-1] + half)[:, None] + half[:, None] * xg).ravel()
+    wn = (half[:, None] * wg).ravel()
+    lam = np.cosh(sn)
+    z = np.stack([integral(pp, k0 * lam**2, MS_T, MS_T) for pp in _basis_pieces(ku, p, 6, MS_D, 0)])
+    x = np.stack([integral(pp, 1j * k0 * lam, 0.0, MS_L) for pp in _basis_pieces(kv, p, 9, MS_L, 1)])
+    amp2 = np.abs(np.einsum("in,ij,jn->n", z, y, x)) ** 2  # M'(x/L)/L is the PPoly's derivative
+    return 4 * rho * G**2 / (math.pi * u**2) * np.sum(wn * amp2 * lam**2)
+
+
+def test_multispan_hull_cut_inside_a_span_matches_independent_quadrature():
+    """Several Filon panels in x, a waterline cut inside a u-span, graded depth nodes:
+    against the factorised SciPy quadrature above."""
+    cp, ku, kv, p = _multispan_net()
+    surface = dh.BSplineSurface(cp, ku, kv, p, p)
+    fns = [0.25, 0.4, 0.7]
+    ours = np.array([float(michell(surface, speed(f, MS_L), draught=MS_T)) for f in fns])
+    ref = np.array([multispan_rw_scipy(speed(f, MS_L)) for f in fns])
+    rel = ours / ref - 1
+    # measured 2.5e-10, -2.1e-9, -6.5e-9: the residual is our λ tail model, as for Wigley
+    assert np.max(np.abs(rel)) < 3e-8, dict(zip(fns, rel))
