@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+from _timing import best
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -26,15 +26,6 @@ from diffhull._bspline import SpanPolynomials, basis_derivatives, clamped_unifor
 from diffhull._sac import solve_sac  # noqa: E402
 from diffhull._stations import build_stations  # noqa: E402
 from diffhull._waterline import solve_waterline  # noqa: E402
-
-
-def _best(fn, repeat=5):
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        out.append(time.perf_counter() - t)
-    return min(out)
 
 
 class _CoxDeBoor(SpanPolynomials):
@@ -71,8 +62,8 @@ def main():
         )
         args_fit = (st.points, st.tangent_keel, st.tangent_deck, st.straight)
         out[name] = (proj(t0, pts, ctrl), fit(*args_fit))
-        tp = _best(lambda: proj(t0, pts, ctrl))
-        tf = _best(lambda: fit(*args_fit), repeat=3)
+        tp = best(lambda: proj(t0, pts, ctrl))
+        tf = best(lambda: fit(*args_fit), repeat=3)
         print(f"{name:18s} projection {tp * 1e3:8.1f} ms   fit stage {tf * 1e3:8.1f} ms"
               f"   ({args.batch} hulls, {pts.shape[0]} stations)")  # fmt: skip
         out[name] += (tp, tf)

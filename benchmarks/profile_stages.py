@@ -12,6 +12,7 @@ import argparse
 import time
 
 import jax
+from _timing import best
 
 import diffhull as dh
 from diffhull._fit import fit_stations
@@ -19,15 +20,6 @@ from diffhull._loft import loft
 from diffhull._sac import solve_sac
 from diffhull._stations import build_stations
 from diffhull._waterline import solve_waterline
-
-
-def _best(fn, repeat=5):
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        out.append(time.perf_counter() - t)
-    return min(out)
 
 
 def main():
@@ -61,7 +53,7 @@ def main():
         t = time.perf_counter()
         c = f.lower(*a).compile()
         comp = time.perf_counter() - t
-        sec = _best(lambda: c(*a))
+        sec = best(lambda: c(*a))
         print(f"{name:10s} compile {comp:6.1f} s   warm {sec * 1e3:9.2f} ms   {n / sec:9.1f} hulls/s")
 
 
