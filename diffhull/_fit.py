@@ -101,10 +101,11 @@ def _project(t, points, ctrl, spline: SpanPolynomials, steps):
 def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: DesignOptions):
     """One station: centripetal start, then ``fit_iterations`` sweeps of project-and-refit.
 
-    The sweeps are unrolled for a fixed count (a ``fori_loop``), so the fit is a smooth
-    function of the samples and reverse- and forward-mode AD differentiate it exactly
-    as computed; the iteration is a contraction near its fixed point, so these
-    derivatives converge to those of the converged fit.
+    The sweeps run a fixed count (a ``fori_loop``), so the fit is a smooth function of
+    the samples and reverse- and forward-mode AD differentiate it exactly as computed.
+    The count defines the result: the sweeps do not settle on a fixed point (the control
+    points drift along a nearly flat valley of the distance objective while the largest
+    distance hardly changes), so there is no converged fit to differentiate instead.
 
     A ``straight`` station (a stem line) keeps chord-length parameters and is not
     corrected: every parameterisation of a line fits it exactly, so correction would
