@@ -103,9 +103,10 @@ def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: Desi
 
     The sweeps run a fixed count (a ``fori_loop``), so the fit is a smooth function of
     the samples and reverse- and forward-mode AD differentiate it exactly as computed.
-    The count defines the result: the sweeps do not settle on a fixed point (the control
-    points drift along a nearly flat valley of the distance objective while the largest
-    distance hardly changes), so there is no converged fit to differentiate instead.
+    The count defines the result: the sweeps settle only over thousands of iterations
+    (the control points drift by centimetres along a nearly flat valley of the distance
+    objective while the largest distance hardly changes; `benchmarks/fit_convergence.py`),
+    so there is no practical converged fit to differentiate instead.
 
     A ``straight`` station (a stem line) keeps chord-length parameters and is not
     corrected: every parameterisation of a line fits it exactly, so correction would
