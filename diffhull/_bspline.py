@@ -270,17 +270,24 @@ class BSplineSurface(eqx.Module):
         return jnp.cross(self.evaluate(u, v, du=1), self.evaluate(u, v, dv=1))
 
 
-_basis_jit = jax.jit(basis, static_argnums=(1, 3))
+def _basis_numpy(knots, degree: int, t: np.ndarray, deriv: int) -> np.ndarray:
+    """All basis functions (or a derivative) at ``t`` in NumPy: SciPy's `BSpline` with the
+    identity as coefficients (one vector-valued spline, so one de Boor pass per point)."""
+    from scipy.interpolate import BSpline as _SciPyBSpline
+
+    k = np.asarray(knots, dtype=float)
+    n = k.shape[0] - degree - 1
+    return _SciPyBSpline(k, np.eye(n), degree, extrapolate=True)(t, nu=deriv)
 
 
 def surface_points(
     surface: BSplineSurface, u: ArrayLike, v: ArrayLike, du: int = 0, dv: int = 0
 ) -> np.ndarray:
-    """`BSplineSurface.evaluate` for eager NumPy use (exports, plots, offsets): the basis
-    functions are computed by a jitted `basis` on the flattened parameters, so repeated
-    calls do not pay JAX's per-operation dispatch. Not differentiable."""
+    """`BSplineSurface.evaluate` for eager NumPy use (exports, plots, offsets), evaluated
+    by SciPy, so that a process writing files neither traces nor compiles JAX code for
+    each new array shape. Not differentiable; equal to `evaluate` to rounding (tested)."""
     u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
-    nu = np.asarray(_basis_jit(surface.knots_u, surface.degree_u, u.ravel(), du))
-    nv = np.asarray(_basis_jit(surface.knots_v, surface.degree_v, v.ravel(), dv))
+    nu = _basis_numpy(surface.knots_u, surface.degree_u, u.ravel(), du)
+    nv = _basis_numpy(surface.knots_v, surface.degree_v, v.ravel(), dv)
     cp = np.asarray(surface.control_points)
     return np.einsum("ni,nj,ijk->nk", nu, nv, cp).reshape(u.shape + (3,))

@@ -97,3 +97,20 @@ def test_span_polynomials_match_scipy_curve_and_derivatives(knots, degree):
         want = ref(t, nu=r) if r <= degree else np.zeros_like(got[r])
         scale = max(1.0, np.max(np.abs(want)))
         np.testing.assert_allclose(np.asarray(got[r]), want, rtol=0, atol=1e-12 * scale)
+
+
+def test_surface_points_equals_evaluate_with_derivatives_and_ends():
+    """The eager NumPy evaluator used by exports and plots against the jnp surface."""
+    from diffhull._bspline import surface_points
+
+    rng = np.random.default_rng(5)
+    ku = np.array([0, 0, 0, 0, 0.4, 1, 1, 1, 1.0])
+    kv = np.array([0, 0, 0, 0.3, 0.3, 0.7, 1, 1, 1.0])  # a double interior knot
+    s = dh.BSplineSurface(rng.normal(size=(5, 6, 3)), ku, kv, 3, 2)
+    u = np.concatenate([[0.0, 0.4, 1.0], rng.uniform(0, 1, 20)])
+    v = np.concatenate([[0.0, 0.3, 1.0], rng.uniform(0, 1, 20)])
+    for du, dv in [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1)]:
+        got = surface_points(s, u[:, None], v[None, :], du, dv)
+        want = np.asarray(s.evaluate(u[:, None], v[None, :], du, dv))
+        assert got.shape == (23, 23, 3)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-11 * max(1.0, np.abs(want).max()))
