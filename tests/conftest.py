@@ -1,4 +1,8 @@
+import atexit
 import dataclasses
+import os
+import shutil
+import tempfile
 
 import jax
 import numpy as np
@@ -7,6 +11,15 @@ import pytest
 import diffhull as dh
 
 jax.config.update("jax_enable_x64", True)
+
+# The CLI tests call `main()`, which turns on JAX's persistent compilation cache for the
+# whole test process (and the CLI subprocesses inherit it): point it at a fresh folder
+# per run, so that the tests neither write into the user's ~/.cache nor run faster or
+# slower depending on what an earlier run left there.
+if "DIFFHULL_CACHE_DIR" not in os.environ:
+    _CACHE = tempfile.mkdtemp(prefix="diffhull-test-cache-")
+    os.environ["DIFFHULL_CACHE_DIR"] = _CACHE
+    atexit.register(shutil.rmtree, _CACHE, True)
 
 
 def pytest_addoption(parser):
