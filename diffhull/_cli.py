@@ -152,6 +152,8 @@ def _compilation_cache() -> None:
     if path.lower() == "off" or jax.config.jax_compilation_cache_dir:
         return
     jax.config.update("jax_compilation_cache_dir", path)
+    # every compilation: at JAX's default 1 s threshold some 160 small ones (exports,
+    # closure pieces) were recompiled by each process, about 9 s of a warm run
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
