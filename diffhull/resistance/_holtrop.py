@@ -130,6 +130,19 @@ class HoltropMennen(eqx.Module):
         return self.total * self.speed
 
 
+_NON_NEGATIVE_INPUTS = ("abt", "hb", "at", "sapp")
+
+
+def _positive_inputs(wetted_given: bool) -> tuple[tuple[str, str], ...]:
+    """``(name, unit)`` of the arguments that must be > 0 (checked eagerly and traced)."""
+    names = (
+        ("lwl", "m"), ("beam", "m"), ("draught_fore", "m"), ("draught_aft", "m"),
+        ("displacement", "m³"), ("speed", "m/s"), ("rho", "kg/m³"), ("nu", "m²/s"),
+        ("g", "m/s²"),
+    )  # fmt: skip
+    return names + ((("wetted_area", "m²"),) if wetted_given else ())
+
+
 def _validate(x: dict, wetted_given: bool) -> None:
     """Eager range checks on the concrete inputs (traced ones are skipped)."""
     f = "holtrop_mennen"
@@ -138,18 +151,10 @@ def _validate(x: dict, wetted_given: bool) -> None:
         if _concrete(value):
             _require(f, name, value, ok(np.asarray(value, dtype=float)), allowed)
 
-    pos = lambda a: a > 0  # noqa: E731
-    nonneg = lambda a: a >= 0  # noqa: E731
-    for name, unit in (
-        ("lwl", "m"), ("beam", "m"), ("draught_fore", "m"), ("draught_aft", "m"),
-        ("displacement", "m³"), ("speed", "m/s"), ("rho", "kg/m³"), ("nu", "m²/s"),
-        ("g", "m/s²"),
-    ):  # fmt: skip
-        need(name, x[name], pos, f"> 0 {unit}")
-    if wetted_given:
-        need("wetted_area", x["wetted_area"], pos, "> 0 m²")
-    for name in ("abt", "hb", "at", "sapp"):
-        need(name, x[name], nonneg, ">= 0")
+    for name, unit in _positive_inputs(wetted_given):
+        need(name, x[name], lambda a: a > 0, f"> 0 {unit}")
+    for name in _NON_NEGATIVE_INPUTS:
+        need(name, x[name], lambda a: a >= 0, ">= 0")
     need("cm", x["cm"], lambda a: (a > 0) & (a <= 1), "0 < cm <= 1")
     need("cwp", x["cwp"], lambda a: (a > 0) & (a < 1), "0 < cwp < 1")
     need("k2", x["k2"], lambda a: a >= 1, ">= 1: k2 is the factor 1 + k2, not k2")
@@ -270,13 +275,11 @@ def _holtrop(x: dict, wetted_given: bool) -> HoltropMennen:
     abt, hb, at, sapp, k2, c_stern, rho, nu, g = (
         x[k] for k in ("abt", "hb", "at", "sapp", "k2", "c_stern", "rho", "nu", "g")
     )
-    v = eqx.error_if(x["speed"], x["speed"] <= 0, "holtrop_mennen: speed must be > 0 m/s")
+    v = x["speed"]
     # the eager checks of `_validate` again, for traced inputs (run-time errors, no NaN)
-    positive = ["lwl", "beam", "draught_fore", "draught_aft", "displacement", "rho", "nu", "g"]
-    positive += ["wetted_area"] if wetted_given else []
-    for name in positive:
-        L = eqx.error_if(L, x[name] <= 0, f"holtrop_mennen: {name} must be > 0")
-    for name in ("abt", "hb", "at", "sapp"):
+    for name, unit in _positive_inputs(wetted_given):
+        L = eqx.error_if(L, x[name] <= 0, f"holtrop_mennen: {name} must be > 0 {unit}")
+    for name in _NON_NEGATIVE_INPUTS:
         L = eqx.error_if(L, x[name] < 0, f"holtrop_mennen: {name} must be >= 0")
     L = eqx.error_if(L, (cm <= 0) | (cm > 1), "holtrop_mennen: cm must satisfy 0 < cm <= 1")
     L = eqx.error_if(L, (cwp <= 0) | (cwp >= 1), "holtrop_mennen: cwp must satisfy 0 < cwp < 1")
