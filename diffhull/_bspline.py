@@ -290,4 +290,15 @@ def surface_points(
     nu = _basis_numpy(surface.knots_u, surface.degree_u, u.ravel(), du)
     nv = _basis_numpy(surface.knots_v, surface.degree_v, v.ravel(), dv)
     cp = np.asarray(surface.control_points)
-    return np.einsum("ni,nj,ijk->nk", nu, nv, cp).reshape(u.shape + (3,))
+    # contract v first, then u: a three-operand einsum would loop over n·i·j·k unoptimised
+    along_v = np.einsum("nj,ijk->nik", nv, cp)
+    return np.einsum("ni,nik->nk", nu, along_v).reshape(u.shape + (3,))
+
+
+def curve_points(knots, degree: int, control_points: ArrayLike, t: ArrayLike, deriv: int = 0) -> np.ndarray:
+    """A B-spline curve (or its ``deriv``-th derivative) at ``t``, eagerly in NumPy, for the
+    same reason as `surface_points`."""
+    t = np.asarray(t, float)
+    b = _basis_numpy(knots, degree, t.ravel(), deriv)
+    cp = np.asarray(control_points)
+    return (b @ cp).reshape(t.shape + cp.shape[1:])

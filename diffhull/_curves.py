@@ -8,7 +8,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
-from ._bspline import basis
+from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions
 from ._roots import bracketed_newton
 
@@ -29,13 +29,17 @@ def span_quadrature(knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def area_and_moment(
     control_points: Float[Array, "n 2"], knots: np.ndarray, degree: int
 ) -> tuple[Float[Array, ""], Float[Array, ""]]:
-    """``∫ Y dX = ∫₀¹ Y X' dt`` (Eq. 6) and ``∫ X Y dX = ∫₀¹ X Y X' dt`` (Eq. 8), exactly."""
+    """``∫ Y dX = ∫₀¹ Y X' dt`` (Eq. 6) and ``∫ X Y dX = ∫₀¹ X Y X' dt`` (Eq. 8), exactly.
+
+    NumPy ``control_points`` are integrated in NumPy (reports and plots: no JAX dispatch)."""
     t, w = span_quadrature(knots)
-    b0 = jnp.asarray(basis(knots, degree, t))
-    b1 = jnp.asarray(basis(knots, degree, t, 1))
+    if isinstance(control_points, np.ndarray):
+        xp, b0, b1 = np, *(_basis_numpy(knots, degree, t, r) for r in (0, 1))
+    else:
+        xp, b0, b1 = jnp, jnp.asarray(basis(knots, degree, t)), jnp.asarray(basis(knots, degree, t, 1))
     x, y = b0 @ control_points[:, 0], b0 @ control_points[:, 1]
     dx = b1 @ control_points[:, 0]
-    return jnp.sum(w * y * dx), jnp.sum(w * x * y * dx)
+    return xp.sum(w * y * dx), xp.sum(w * x * y * dx)
 
 
 def realism(control_points: Float[Array, "n 2"], length: Float[Array, ""]) -> Array:

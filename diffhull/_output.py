@@ -42,17 +42,19 @@ def report(hull, options, hydro) -> dict:
     """The contents of ``report.json``: parameters, options, surface hydrostatics (both
     sides) at the draught, the SAC/waterline constraint residuals, the surface's
     deviation from the targets, and the fit distances."""
+    from ._bspline import curve_points
     from ._curves import area_and_moment
     from ._sac import SAC_DEGREE, SAC_KNOTS
     from ._waterline import WL_DEGREE, WL_KNOTS
 
     p, c = hull.params, hull.curve_params
-    a_s, m_s = (float(q) for q in area_and_moment(hull.sac.control_points, SAC_KNOTS, SAC_DEGREE))
-    a_w, m_w = (float(q) for q in area_and_moment(hull.waterline.control_points, WL_KNOTS, WL_DEGREE))
+    sac_cp, wl_cp = np.asarray(hull.sac.control_points), np.asarray(hull.waterline.control_points)
+    a_s, m_s = (float(q) for q in area_and_moment(sac_cp, SAC_KNOTS, SAC_DEGREE))
+    a_w, m_w = (float(q) for q in area_and_moment(wl_cp, WL_KNOTS, WL_DEGREE))
     curves = {
         "displacement": (float(c.displacement), a_s),
         "lcb": (float(c.lcb), m_s / a_s),
-        "x_max": (float(c.x_max), float(hull.sac.evaluate(0.5)[0])),
+        "x_max": (float(c.x_max), float(curve_points(SAC_KNOTS, SAC_DEGREE, sac_cp, 0.5)[0])),
         "awp": (float(c.awp), 2 * a_w),
         "lcf": (float(c.lcf), m_w / a_w),
     }

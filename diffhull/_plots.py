@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._bspline import surface_points
+from ._bspline import curve_points, surface_points
 from ._offsets import default_waterlines, half_breadths
 
 
@@ -22,11 +22,12 @@ def _curve_panel(ax, curve, knots, degree, t, label, ylabel):
     """A curve (SAC or waterline) and its control polygon; returns its area and moment."""
     from ._curves import area_and_moment
 
-    pts, cp = np.asarray(curve.evaluate(t)), np.asarray(curve.control_points)
+    cp = np.asarray(curve.control_points)
+    pts = curve_points(knots, degree, cp, t)
     ax.plot(pts[:, 0], pts[:, 1], "k", label=label)
     ax.plot(cp[:, 0], cp[:, 1], "o--", color="0.6", ms=3, lw=0.7, label="control polygon")
     ax.set(xlabel="x [m]", ylabel=ylabel)
-    return (float(q) for q in area_and_moment(curve.control_points, knots, degree))
+    return (float(q) for q in area_and_moment(cp, knots, degree))
 
 
 def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):

@@ -114,3 +114,32 @@ def test_surface_points_equals_evaluate_with_derivatives_and_ends():
         want = np.asarray(s.evaluate(u[:, None], v[None, :], du, dv))
         assert got.shape == (23, 23, 3)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-11 * max(1.0, np.abs(want).max()))
+
+
+def test_curve_points_and_eager_area_moment_match_scipy():
+    """The NumPy curve evaluator and the NumPy path of `area_and_moment` (reports, plots)
+    against SciPy's BSpline and adaptive quadrature; the jnp path gives the same."""
+    from scipy.integrate import quad
+
+    from diffhull._bspline import curve_points
+    from diffhull._curves import area_and_moment
+    from diffhull._sac import SAC_DEGREE, SAC_KNOTS
+
+    cp = np.array([[0.0, 0.5], [12.0, 9.0], [40.0, 20.0], [70.0, 20.0], [95.0, 6.0], [100.0, 0.2]])
+    knots = np.array([0, 0, 0, 0, 0.3, 0.6, 1, 1, 1, 1.0])
+    ref = BSpline(knots, cp, 3)
+    t = np.linspace(0, 1, 37)
+    for d in (0, 1, 2):
+        np.testing.assert_allclose(curve_points(knots, 3, cp, t, d), ref(t, nu=d), rtol=0, atol=1e-11)
+    assert curve_points(knots, 3, cp, 0.3).shape == (2,)
+    d1 = ref.derivative()
+    area = quad(lambda s: ref(s)[1] * d1(s)[0], 0, 1, points=[0.3, 0.6], epsabs=1e-13)[0]
+    moment = quad(lambda s: ref(s)[0] * ref(s)[1] * d1(s)[0], 0, 1, points=[0.3, 0.6], epsabs=1e-13)[0]
+    for pts in (cp, jnp.asarray(cp)):
+        a, m = area_and_moment(pts, knots, 3)
+        np.testing.assert_allclose([float(a), float(m)], [area, moment], rtol=1e-12)
+    assert isinstance(area_and_moment(cp, knots, 3)[0], np.floating)  # NumPy in, NumPy out
+    sac = np.array([[0, 1.0], [20, 60], [50, 60], [80, 60], [100, 2.0]])
+    a_np = area_and_moment(sac, SAC_KNOTS, SAC_DEGREE)
+    a_j = area_and_moment(jnp.asarray(sac), SAC_KNOTS, SAC_DEGREE)
+    np.testing.assert_allclose(np.array(a_np), np.array(a_j), rtol=1e-14)
