@@ -6,6 +6,8 @@ knot vector ``U = (u_0, ..., u_{n+p})`` has ``n`` functions ``N_{i,p}``.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -59,9 +61,31 @@ def basis_derivatives(
 def _basis_set(knots, degree: int, t, derivs: tuple[int, ...]) -> list[Array]:
     if not isinstance(degree, int) or degree < 0:
         raise ValueError(f"degree must be a non-negative int, got {degree!r}")
-    static = isinstance(knots, np.ndarray) and not isinstance(knots, jax.Array)
-    k = np.asarray(knots, dtype=float) if static else _as_float(knots)
-    t = jnp.asarray(t, dtype=k.dtype)
+    if isinstance(knots, np.ndarray) and not isinstance(knots, jax.Array):
+        k = tuple(float(x) for x in np.asarray(knots, dtype=float))
+        return list(_static_basis_set(k, degree, derivs, jnp.asarray(t, dtype=float)))
+    k = _as_float(knots)
+    return _basis_recursion(k, degree, jnp.asarray(t, dtype=k.dtype), derivs)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _static_basis_set(knots: tuple, degree: int, derivs: tuple[int, ...], t) -> tuple[Array, ...]:
+    """`_basis_recursion` on static knots, with the derivative in ``t`` given as the next
+    basis derivative (Eq. 2.9) rather than traced through the recursion: a reverse pass
+    (the fit's sweeps) then costs one product per basis value."""
+    return tuple(_basis_recursion(np.asarray(knots), degree, t, derivs))
+
+
+@_static_basis_set.defjvp
+def _static_basis_set_jvp(knots, degree, derivs, primals, tangents):
+    (t,), (dt,) = primals, tangents
+    wanted = tuple(sorted(set(derivs) | {r + 1 for r in derivs}))
+    value = dict(zip(wanted, _static_basis_set(knots, degree, wanted, t)))
+    dt = jnp.asarray(dt)[..., None]
+    return tuple(value[r] for r in derivs), tuple(value[r + 1] * dt for r in derivs)
+
+
+def _basis_recursion(k, degree: int, t, derivs: tuple[int, ...]) -> list[Array]:
     m = k.shape[0]
     span = find_span(jnp.asarray(k), degree, t)
     big_n = (span[..., None] == jnp.arange(m - 1)).astype(t.dtype)  # degree 0, (..., m-1)

@@ -46,34 +46,49 @@ def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
 
     The first and last control points are the end samples; the second and the
     second-to-last lie on the imposed tangent lines, ``P1 = Q0 + α·d0`` and
-    ``P_{N−1} = Q_n − γ·d1``. The unknowns (α, γ, P2 … P_{N−2}) solve the reduced
-    linear least-squares problem by QR, never the normal equations (the paper notes
-    they are ill-conditioned). The x and y rows share the interior basis matrix B and
-    couple only through α and γ, so one QR of B (n_pts × (N−3)) eliminates the
-    interior points: α, γ solve the 2-column problem projected onto B's orthogonal
-    complement, then ``P_int = R⁻¹ Qᵀ (rhs − α·a₁d0 + γ·a_{N−1}d1)`` per coordinate.
-    This equals the QR solution of the full (2·n_pts × (2N−4)) system (to rounding)
-    at a tenth of its flops. If B is rank-deficient (no samples under some interior basis
-    function) the triangular solves give inf/NaN control points; the station then fails
-    its tolerance check (NaN ≤ tolerance is False), so the status says so.
+    ``P_{N−1} = Q_n − γ·d1``. The unknowns (α, γ, P2 … P_{N−2}) minimise
+    ``Σ|C(t_k) − Q_k|²``, which depends on the samples only through the Gram matrix
+    ``G = AᵀA`` and ``H = AᵀQ`` of the basis matrix A (n_pts × (N+1)). Its stationarity
+    conditions are solved as the paper's Eq. (19) with the constraints substituted: the
+    interior rows ``G_II X = H_I − …`` (one Cholesky factorisation of the (N−3) × (N−3)
+    interior block, shared by x and y) give X as an affine function of α and γ, and the
+    α, γ rows then leave a 2 × 2 system (its Schur complement). The paper warns that the
+    normal equations can be ill-conditioned with many control points and uses SVD;
+    ``cond(G_II) = cond(B)²`` for the interior columns B of A. On both presets' stations
+    cond(B) ≤ 5.4 with the default 9 control points and ≤ 9.8 with 16, and the fitted
+    control points agree with a QR solution of the same problem (what this function did
+    before) to ≤ 4e-14 m after all sweeps (`benchmarks/fit_kernels.py` prints it). With 20
+    the sailing ship has a station whose B is nearly rank deficient (cond 4e10): there the
+    control points are undetermined along a null direction by any method (QR and this
+    differ by 0.66 m with the same sample distances to 4e-15 m). If B is rank deficient
+    (no samples under some interior basis function) the Cholesky factor is NaN, so are
+    the control points, and the station fails its tolerance check (NaN ≤
+    tolerance is False), so the status says so.
     """
     a = basis(spline.knots, spline.degree, t)  # (n_pts, n_ctrl)
-    n_ctrl = a.shape[-1]
+    n = a.shape[-1]
+    g, h = a.T @ a, a.T @ points
     q0, qn = points[0], points[-1]
-    rhs = points - (a[:, :2].sum(-1, keepdims=True) * q0) - (a[:, -2:].sum(-1, keepdims=True) * qn)
-    q, r = jnp.linalg.qr(a[:, 2 : n_ctrl - 2])
+    inner = slice(2, n - 2)
 
-    def perp(v):
-        return v - q @ (q.T @ v)
+    def fixed(rows):  # the rows' residual with α = γ = 0 and no interior points
+        return (g[rows, 0] + g[rows, 1])[..., None] * q0 + (g[rows, n - 2] + g[rows, n - 1])[..., None] * qn - h[rows]
 
-    col_a, col_g = a[:, 1], -a[:, -2]
-    m = jnp.stack(
-        [(perp(col_a)[:, None] * d0).reshape(-1), (perp(col_g)[:, None] * d1).reshape(-1)], -1
-    )
-    qm, rm = jnp.linalg.qr(m)
-    alpha, gamma = jax.scipy.linalg.solve_triangular(rm, qm.T @ perp(rhs).reshape(-1))
-    rest = rhs - alpha * col_a[:, None] * d0 - gamma * col_g[:, None] * d1
-    interior = jax.scipy.linalg.solve_triangular(r, q.T @ rest)
+    factor = jax.scipy.linalg.cho_factor(g[inner, inner])
+    rhs = jnp.concatenate([-fixed(inner), g[inner, 1][:, None], g[inner, n - 2][:, None]], axis=1)
+    sol = jax.scipy.linalg.cho_solve(factor, rhs)
+    x0, w_a, w_g = sol[:, :2], sol[:, 2], sol[:, 3]  # X = x0 − α·w_a d0ᵀ + γ·w_g d1ᵀ
+
+    def row(r):  # row r's residual = c + α·k_a·d0 + γ·k_g·d1
+        return fixed(r) + g[r, inner] @ x0, g[r, 1] - g[r, inner] @ w_a, g[r, inner] @ w_g - g[r, n - 2]
+
+    (c1, k1a, k1g), (c2, k2a, k2g) = row(1), row(n - 2)
+    m = jnp.array([[k1a * (d0 @ d0), k1g * (d0 @ d1)], [k2a * (d1 @ d0), k2g * (d1 @ d1)]])
+    det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    f1, f2 = -(d0 @ c1), -(d1 @ c2)
+    alpha = (f1 * m[1, 1] - m[0, 1] * f2) / det
+    gamma = (m[0, 0] * f2 - m[1, 0] * f1) / det
+    interior = x0 - alpha * w_a[:, None] * d0 + gamma * w_g[:, None] * d1
     return jnp.concatenate(
         [q0[None], (q0 + alpha * d0)[None], interior, (qn - gamma * d1)[None], qn[None]], axis=0
     )

@@ -67,13 +67,25 @@ def test_averaged_knots_nurbs_book_example():
     np.testing.assert_allclose(k, [0, 0, 0, 0, 28 / 51, 1, 1, 1, 1], atol=1e-15)
 
 
-def test_basis_is_differentiable_in_t():
-    knots = clamped_uniform_knots(7, 3)
-    cp = jnp.asarray(np.random.default_rng(1).normal(size=7))
-    f = lambda t: dh.basis(knots, 3, t) @ cp  # noqa: E731
-    t0 = 0.37
-    g = jax.grad(f)(t0)
-    np.testing.assert_allclose(g, dh.basis(knots, 3, t0, 1) @ cp, rtol=1e-12)
+@pytest.mark.parametrize("static", [True, False])
+def test_basis_derivatives_in_t_match_scipy_forward_reverse_and_second_order(static):
+    """Static knots take the custom JVP (the next basis derivative), traced knots the
+    recursion; both against SciPy's BSpline derivatives, by jvp, grad and jacfwd∘grad,
+    at span interiors, a knot and the ends (the ends and knots use the span of A2.1)."""
+    knots = np.array([0, 0, 0, 0, 0.25, 0.5, 0.5, 0.75, 1, 1, 1, 1.0])  # a double knot
+    cp = np.random.default_rng(1).normal(size=8)
+    ref = BSpline(knots, cp, 3)
+    k = knots if static else jnp.asarray(knots)
+    f = lambda t: dh.basis(k, 3, t) @ cp  # noqa: E731
+    for t0 in (0.0, 0.13, 0.25, 0.61, 0.9, 1.0):
+        side = 1.0 if t0 < 1 else -1.0  # SciPy's derivative from the same side as A2.1
+        want1 = ref(t0 + side * 1e-15 if t0 in (0.0, 0.25, 1.0) else t0, nu=1)
+        np.testing.assert_allclose(jax.grad(f)(t0), want1, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(jax.jvp(f, (t0,), (1.0,))[1], want1, rtol=1e-11, atol=1e-12)
+        want2 = ref(t0 + side * 1e-15 if t0 in (0.0, 0.25, 1.0) else t0, nu=2)
+        np.testing.assert_allclose(jax.jacfwd(jax.grad(f))(t0), want2, rtol=1e-9, atol=1e-9)
+    t = jnp.linspace(0.05, 0.95, 7)
+    np.testing.assert_allclose(jax.vmap(jax.grad(f))(t), ref(np.asarray(t), nu=1), rtol=1e-11)
 
 
 @pytest.mark.parametrize(

@@ -1,3 +1,4 @@
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline
@@ -73,3 +74,45 @@ def test_choose_n_ctrl_finds_the_smallest(sailing_hull):
         assert int(worse.status) == dh.STATUS.fit_tolerance
     with pytest.raises(dh.FitError, match="tolerance"):
         dh.choose_n_ctrl(p, dh.DesignOptions(tolerance=1e-7), max_ctrl=5)
+
+
+@pytest.mark.parametrize("n_ctrl", [6, 9, 16])
+def test_constrained_lsq_matches_full_system_lstsq(n_ctrl):
+    """The Gram/Schur solve against NumPy's SVD least squares of the full constrained
+    system (x and y stacked, unknowns α, γ and the interior points), basis from SciPy."""
+    from diffhull._bspline import SpanPolynomials, clamped_uniform_knots
+    from diffhull._fit import _constrained_lsq
+
+    rng = np.random.default_rng(n_ctrl)
+    knots = clamped_uniform_knots(n_ctrl, 3)
+    t = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 58)]))
+    pts = np.stack([np.cos(3 * t), t**2], -1) + 0.01 * rng.normal(size=(60, 2))
+    d0, d1 = np.array([0.3, 1.0]), np.array([1.0, -0.2])
+    a = BSpline(knots, np.eye(n_ctrl), 3)(t)
+    q0, qn = pts[0], pts[-1]
+    base = (a[:, :2].sum(1)[:, None] * q0) + (a[:, -2:].sum(1)[:, None] * qn)
+    n_in = n_ctrl - 4
+    m = np.zeros((120, 2 + 2 * n_in))
+    m[:, 0] = (a[:, 1][:, None] * d0).T.ravel()  # rows: all x, then all y
+    m[:, 1] = (-a[:, -2][:, None] * d1).T.ravel()
+    m[:60, 2 : 2 + n_in] = a[:, 2:-2]
+    m[60:, 2 + n_in :] = a[:, 2:-2]
+    u = np.linalg.lstsq(m, (pts - base).T.ravel(), rcond=None)[0]
+    want = np.concatenate(
+        [[q0, q0 + u[0] * d0], np.stack([u[2 : 2 + n_in], u[2 + n_in :]], -1), [qn - u[1] * d1, qn]]
+    )
+    got = _constrained_lsq(jnp.asarray(t), jnp.asarray(pts), jnp.asarray(d0), jnp.asarray(d1),
+                           SpanPolynomials(knots, 3))
+    np.testing.assert_allclose(np.asarray(got), want, rtol=0, atol=1e-11)
+
+
+def test_constrained_lsq_without_samples_under_a_basis_function_is_nan():
+    """Rank deficiency shows as NaN control points (then the station fails its check)."""
+    from diffhull._bspline import SpanPolynomials, clamped_uniform_knots
+    from diffhull._fit import _constrained_lsq
+
+    t = jnp.concatenate([jnp.linspace(0, 0.3, 59), jnp.ones(1)])
+    pts = jnp.stack([jnp.sin(t), t], -1)
+    got = _constrained_lsq(t, pts, jnp.array([0.0, 1.0]), jnp.array([1.0, 0.0]),
+                           SpanPolynomials(clamped_uniform_knots(9, 3), 3))
+    assert bool(jnp.all(jnp.isnan(got[1:-1]))) and bool(jnp.all(jnp.isfinite(got[jnp.array([0, -1])])))
