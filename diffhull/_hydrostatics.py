@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._bspline import BSplineSurface, basis, basis_derivatives
+from ._bspline import BSplineSurface, basis, basis_derivatives, clamped_uniform_knots
 from ._roots import bracketed_newton
 
 _FIELDS = (
@@ -127,7 +127,20 @@ def hydrostatics(
     patrol boat 9e-8 already with ``n_v=12``.
     """
     surface, draught = surface_and_draught(surface_or_hull, draught, "hydrostatics")
-    return _surface_hydrostatics(surface, jnp.asarray(draught, dtype=float), n_v, n_u)
+    u_knots = _fit_u_knots(surface) if surface is not surface_or_hull else None
+    return _surface_hydrostatics(surface, jnp.asarray(draught, dtype=float), n_v, n_u, u_knots)
+
+
+def _fit_u_knots(surface: BSplineSurface) -> tuple[float, ...] | None:
+    """A `Hull`'s u knots, which are the station fit's clamped uniform knots by
+    construction, as a static tuple: the u basis then has constant knot reciprocals and
+    its custom JVP, which makes the reverse pass through the hydrostatics about three
+    times cheaper. Concrete knots are checked; if they differ, ``None`` (traced knots)."""
+    k = clamped_uniform_knots(surface.control_points.shape[0], surface.degree_u)
+    concrete = not isinstance(surface.knots_u, jax.core.Tracer)
+    if concrete and not np.array_equal(np.asarray(surface.knots_u), k):
+        return None
+    return tuple(k.tolist())
 
 
 def surface_and_draught(surface_or_hull, draught, func: str):
@@ -145,9 +158,11 @@ def surface_and_draught(surface_or_hull, draught, func: str):
 
 
 @eqx.filter_jit
-def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int) -> Hydrostatics:
+def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int, u_knots=None) -> Hydrostatics:
     cp = surface.control_points
     ku, kv, pu, pv = surface.knots_u, surface.knots_v, surface.degree_u, surface.degree_v
+    if u_knots is not None:
+        ku = np.asarray(u_knots)
     vq, vw = _span_rule(kv, pv, n_v)
     g, gw = np.polynomial.legendre.leggauss(n_u)
     n_cu = ku.shape[0] - pu - 1
@@ -207,7 +222,8 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int)
         vn = v - dy(v) / jnp.where(h < 0, h, -1.0)
         return jnp.clip(jnp.where(h < 0, vn, v), 0.0, 1.0)
 
-    v_b = jax.lax.fori_loop(0, 8, refine, jax.lax.stop_gradient(v0))
+    # dy/dv = 0 at v_b, so v_b's own derivative adds nothing to bwl's (envelope theorem)
+    v_b = jax.lax.stop_gradient(jax.lax.fori_loop(0, 8, refine, jax.lax.stop_gradient(v0)))
     bwl = 2 * jnp.maximum(yw_of(v_b), jnp.max(jax.vmap(yw_of)(vs)))
 
     # midship section: iso-v curve with keel point at x_aft + lwl/2

@@ -134,3 +134,26 @@ def test_preset_draught_sweep_and_dict(patrol_hull):
 def test_bare_surface_needs_draught():
     with pytest.raises(ValueError, match="draught is required"):
         dh.hydrostatics(wigley_patch())
+
+
+def test_hull_path_with_static_u_knots_equals_bare_surface(patrol_hull):
+    """A `Hull` is integrated with its u knots as constants (the fit's clamped uniform
+    knots); the bare surface with traced knots must give the same numbers, eagerly and
+    under jit, and a Hull whose u knots are something else falls back to them."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from diffhull._hydrostatics import _fit_u_knots
+
+    d = patrol_hull.params.draught
+    for fn in (dh.hydrostatics, jax.jit(dh.hydrostatics)):
+        a, b = fn(patrol_hull).as_dict(), dh.hydrostatics(patrol_hull.surface, d).as_dict()
+        for k in a:
+            assert a[k] == pytest.approx(b[k], rel=1e-13, abs=1e-13), k
+    assert _fit_u_knots(patrol_hull.surface) is not None
+    ku = np.asarray(patrol_hull.surface.knots_u).copy()
+    ku[patrol_hull.surface.degree_u + 1] *= 0.9  # a non-uniform first interior knot
+    other = eqx.tree_at(lambda h: h.surface.knots_u, patrol_hull, jnp.asarray(ku))
+    assert _fit_u_knots(other.surface) is None
+    a, b = dh.hydrostatics(other).as_dict(), dh.hydrostatics(other.surface, d).as_dict()
+    assert a == b
