@@ -57,7 +57,8 @@ def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
     ``cond(G_II) = cond(B)²`` for the interior columns B of A. On both presets' stations
     cond(B) ≤ 5.4 with the default 9 control points and ≤ 9.8 with 16, and the fitted
     control points agree with a QR solution of the same problem (what this function did
-    before) to ≤ 4e-14 m after all sweeps (`benchmarks/fit_kernels.py` prints it). With 20
+    before) to ≤ 4e-14 m after all sweeps with 6 to 16 control points (both presets;
+    `benchmarks/fit_kernels.py` prints the default case). With 20
     the sailing ship has a station whose B is nearly rank deficient (cond 4e10): there the
     control points are undetermined along a null direction by any method (QR and this
     differ by 0.66 m with the same sample distances to 4e-15 m). If B is rank deficient

@@ -134,8 +134,8 @@ def hydrostatics(
 def _fit_u_knots(surface: BSplineSurface) -> tuple[float, ...] | None:
     """A `Hull`'s u knots, which are the station fit's clamped uniform knots by
     construction, as a static tuple: the u basis then has constant knot reciprocals and
-    its custom JVP, which makes the reverse pass through the hydrostatics about three
-    times cheaper. Concrete knots are checked; if they differ, ``None`` (traced knots)."""
+    its custom JVP (a reverse-mode Jacobian of design + hydrostatics measured 1.27×
+    cheaper). Concrete knots are checked; if they differ, ``None`` (traced knots)."""
     k = clamped_uniform_knots(surface.control_points.shape[0], surface.degree_u)
     concrete = not isinstance(surface.knots_u, jax.core.Tracer)
     if concrete and not np.array_equal(np.asarray(surface.knots_u), k):
