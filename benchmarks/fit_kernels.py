@@ -2,9 +2,9 @@
 
     python benchmarks/fit_kernels.py [--batch 100] [--preset sailing_ship]
 
-1. Projection: the full Cox–de Boor basis and its derivatives (`basis_derivatives`,
-   what the fit used before) against the span polynomials (`SpanPolynomials.curve`,
-   what it uses now): warm time of ``projection_steps`` Newton steps for every sample,
+1. Projection: the full Cox–de Boor basis and its derivatives (`_basis_recursion`,
+   what the fit used before) against the span polynomials
+   (`SpanPolynomials.curve_components`, what it uses now): warm time of ``projection_steps`` Newton steps for every sample,
    and of the whole fit stage.
 2. Least squares and the basis's derivative in t: QR of the interior basis with the
    derivative traced through the Cox–de Boor recursion (before) against the Gram matrix
@@ -30,18 +30,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import diffhull as dh  # noqa: E402
 from diffhull import _fit  # noqa: E402
 from diffhull import _bspline  # noqa: E402
-from diffhull._bspline import SpanPolynomials, basis, basis_derivatives, clamped_uniform_knots  # noqa: E402
+from diffhull._bspline import SpanPolynomials, basis, clamped_uniform_knots  # noqa: E402
 from diffhull._sac import solve_sac  # noqa: E402
 from diffhull._stations import build_stations  # noqa: E402
 from diffhull._waterline import solve_waterline  # noqa: E402
 
 
 class _CoxDeBoor(SpanPolynomials):
-    """The same kernel through the full basis: ``[N^(r)] @ P``."""
+    """The same kernel through the full basis from the Cox–de Boor recursion: ``[N^(r)] @ P``."""
 
-    def curve(self, control_points, t, derivs=(0,)):
-        b = basis_derivatives(self.knots, self.degree, t, max(derivs))
-        return [b[r] @ control_points for r in derivs]
+    def curve_components(self, control_points, t, derivs=(0,)):
+        b = _bspline._basis_recursion(np.asarray(self.knots), self.degree, jnp.asarray(t, float),
+                                      tuple(range(max(derivs) + 1)))
+        return [[b[r] @ control_points[:, d] for d in range(control_points.shape[-1])] for r in derivs]
 
 
 def _qr_lsq(t, points, d0, d1, spline):

@@ -50,10 +50,11 @@ def basis_derivatives(
 ) -> list[Float[Array, "... n"]]:
     """``[N, N', …, N^(n_deriv)]``: all basis functions and derivatives at ``t`` (A2.3).
 
-    One Cox–de Boor recursion (NURBS Book Eq. 2.5), vectorised over every function at
-    once from the span found by A2.1; derivative ``k`` applies Eq. 2.9 ``k`` times to
-    the degree ``p − k`` functions, so the lower degrees are shared. With NumPy
-    ``knots`` (static), the reciprocal knot differences are constants.
+    Traced ``knots``: one Cox–de Boor recursion (NURBS Book Eq. 2.5), vectorised over
+    every function at once from the span found by A2.1; derivative ``k`` applies Eq. 2.9
+    ``k`` times to the degree ``p − k`` functions, so the lower degrees are shared. NumPy
+    ``knots`` (static): the same functions from their span polynomials
+    (`SpanPolynomials.basis`), with the derivative in ``t`` as the next basis derivative.
     """
     return _basis_set(knots, degree, t, tuple(range(n_deriv + 1)))
 
@@ -68,21 +69,26 @@ def _basis_set(knots, degree: int, t, derivs: tuple[int, ...]) -> list[Array]:
     return _basis_recursion(k, degree, jnp.asarray(t, dtype=k.dtype), derivs)
 
 
+@functools.lru_cache(maxsize=64)
+def _span_polynomials(knots: tuple, degree: int) -> SpanPolynomials:
+    return SpanPolynomials(np.asarray(knots), degree)
+
+
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
 def _static_basis_set(knots: tuple, degree: int, derivs: tuple[int, ...], t) -> tuple[Array, ...]:
-    """`_basis_recursion` on static knots, with the derivative in ``t`` given as the next
-    basis derivative (Eq. 2.9) rather than traced through the recursion: a reverse pass
-    (the fit's sweeps) then costs one product per basis value."""
-    return tuple(_basis_recursion(np.asarray(knots), degree, t, derivs))
+    """The basis on static knots from its span polynomials (`SpanPolynomials.basis`),
+    with the derivative in ``t`` given as the next basis derivative (Eq. 2.9): a reverse
+    pass (the fit's sweeps) then costs one product per basis value."""
+    return tuple(_span_polynomials(knots, degree).basis(t, derivs))
 
 
 @_static_basis_set.defjvp
 def _static_basis_set_jvp(knots, degree, derivs, primals, tangents):
     (t,), (dt,) = primals, tangents
-    wanted = tuple(sorted(set(derivs) | {r + 1 for r in derivs}))
-    value = dict(zip(wanted, _static_basis_set(knots, degree, wanted, t)))
+    spline = _span_polynomials(knots, degree)
+    slopes = spline.basis_product(t, tuple(r + 1 for r in derivs))
     dt = jnp.asarray(dt)[..., None]
-    return tuple(value[r] for r in derivs), tuple(value[r + 1] * dt for r in derivs)
+    return _static_basis_set(knots, degree, derivs, t), tuple(s * dt for s in slopes)
 
 
 def _basis_recursion(k, degree: int, t, derivs: tuple[int, ...]) -> list[Array]:
@@ -116,9 +122,9 @@ def basis(
     """All ``n`` basis functions ``N_{i,p}`` (or their ``deriv``-th derivatives) at ``t``.
 
     Cox–de Boor recursion (NURBS Book Eq. 2.5) vectorised over every function at once,
-    started from the span found by A2.1; derivatives by Eq. 2.9 applied ``deriv`` times.
-    ``degree`` and ``deriv`` are static Python ints, so the recursion unrolls. See
-    `basis_derivatives` for several derivatives at once.
+    started from the span found by A2.1; derivatives by Eq. 2.9 applied ``deriv`` times;
+    span polynomials for NumPy (static) knots (`basis_derivatives`, which gives several
+    derivatives at once). ``degree`` and ``deriv`` are static Python ints.
     """
     return _basis_set(knots, degree, t, (deriv,))[0]
 
@@ -179,27 +185,84 @@ class SpanPolynomials:
         inv_h = jnp.asarray(self.inv_width)[row]
         return row, (t - jnp.asarray(self.left)[row]) * inv_h, inv_h
 
+    def basis(self, t: Float[ArrayLike, "..."], derivs=(0,)) -> list[Float[Array, "... n"]]:
+        """``[N^(r)(t) for r in derivs]``, all ``n`` functions at ``t`` of any shape: each
+        point gathers its span's row of the table of ``N_i^(r)``'s coefficients in ``w``
+        (built in NumPy, one table per derivative) and runs Horner's rule. Equal to the
+        Cox–de Boor recursion (`_basis_recursion`) to rounding, with far fewer operations
+        to trace and to run. One table per derivative, not one gather shared by all:
+        XLA fuses each gather into its own polynomial instead of materialising it."""
+        t = jnp.asarray(t, float)
+        row, w, _ = self._locate(t)
+        w = w[..., None]
+        out = []
+        for r in derivs:
+            coeffs = jnp.asarray(self._derivative_table(r))[row]  # (..., n, p + 1 − r)
+            acc = jnp.zeros_like(coeffs[..., 0] * w)
+            for k in range(coeffs.shape[-1] - 1, -1, -1):
+                acc = acc * w + coeffs[..., k]
+            out.append(acc)
+        return out
+
+    def basis_product(self, t: Float[ArrayLike, "..."], derivs=(0,)) -> list[Float[Array, "... n"]]:
+        """`basis` as one matrix product: the features ``[span(t) = s]·w^k`` (one-hot span
+        times powers of ``w``) against the stacked tables. More work than `basis`'s gathers,
+        but where XLA would fuse those gathers into a reduction (the basis's tangent in
+        a reverse pass) it runs them element by element, some 5× slower than this."""
+        t = jnp.asarray(t, float)
+        row, w, _ = self._locate(t)
+        n_spans, n, p1 = self.table.shape
+        one_hot = row[..., None] == np.arange(n_spans)
+        powers = jnp.stack([w**k for k in range(p1)], axis=-1)
+        features = jnp.where(one_hot[..., None], powers[..., None, :], 0.0).reshape(t.shape + (n_spans * p1,))
+        tables = []
+        for r in derivs:
+            d = np.zeros((n_spans, p1, n))
+            d[:, : max(p1 - r, 0)] = self._derivative_table(r).transpose(0, 2, 1)[:, : max(p1 - r, 0)]
+            tables.append(d.reshape(n_spans * p1, n))
+        return list(jnp.split(features @ np.concatenate(tables, axis=1), len(derivs), axis=-1))
+
+    def _derivative_table(self, r: int) -> np.ndarray:
+        """``(n_spans, n, max(p + 1 − r, 1))``: the ``w^k`` coefficients of ``N_i^(r)`` in t."""
+        n_spans, n, p1 = self.table.shape
+        d = np.zeros((n_spans, n, max(p1 - r, 1)))
+        for k in range(r, p1):  # d^r/dw^r of w^k, times h^-r for t
+            fall = float(np.prod(np.arange(k - r + 1, k + 1)))
+            d[:, :, k - r] = fall * self.table[:, :, k] * self.inv_width[:, None] ** r
+        return d
+
+    def _horner(self, coeffs, w, inv_h, r):
+        """Derivative ``r`` in t of the polynomials whose ``w^k`` coefficients are ``coeffs[..., k]``."""
+        p = self.degree
+        acc = jnp.zeros_like(coeffs[..., 0] * w)
+        for k in range(p, r - 1, -1):  # none when r > p: zero
+            fall = float(np.prod(np.arange(k - r + 1, k + 1)))
+            acc = acc * w + fall * coeffs[..., k]
+        return acc * inv_h**r if r else acc
+
     def curve(
         self, control_points: Float[Array, "n dim"], t: Float[ArrayLike, " k"], derivs=(0,)
     ) -> list[Float[Array, "k dim"]]:
-        """``[C^(r)(t) for r in derivs]`` of ``C = Σ N_i P_i`` at 1-D ``t``.
+        """``[C^(r)(t) for r in derivs]`` of ``C = Σ N_i P_i`` at 1-D ``t``
+        (`curve_components`, stacked along the last axis)."""
+        return [jnp.stack(c, axis=-1) for c in self.curve_components(control_points, t, derivs)]
+
+    def curve_components(
+        self, control_points: Float[Array, "n dim"], t: Float[ArrayLike, "..."], derivs=(0,)
+    ) -> list[list[Float[Array, "..."]]]:
+        """``[[C_d^(r)(t) for d in range(dim)] for r in derivs]``: each coordinate of each
+        derivative as its own array of ``t``'s shape.
 
         The control points are folded into each span's polynomial first; each point
-        then gathers its span's ``(p + 1)·dim`` coefficients and runs Horner's rule on
-        ``w`` (derivative ``r`` carries ``h^−r``)."""
+        then gathers its span's ``p + 1`` coefficients per coordinate and runs Horner's
+        rule on ``w`` (derivative ``r`` carries ``h^−r``). One array per coordinate
+        rather than a trailing axis of length ``dim``: XLA's CPU code vectorises the
+        sample axis then, some 3× faster for the fit's projections."""
         t = jnp.asarray(t, float)
-        p = self.degree
         row, w, inv_h = self._locate(t)
-        span_coeffs = jnp.einsum("sik,id->skd", self.table, control_points)
-        coeffs = span_coeffs[row]  # (k, p + 1, dim)
-        out = []
-        for r in derivs:
-            acc = jnp.zeros_like(coeffs[:, 0])
-            for k in range(p, r - 1, -1):
-                fall = float(np.prod(np.arange(k - r + 1, k + 1)))
-                acc = acc * w[:, None] + fall * coeffs[:, k]
-            out.append(acc * (inv_h**r)[:, None] if r else acc)
-        return out
+        span_coeffs = jnp.einsum("sik,id->dsk", self.table, control_points)  # (dim, spans, p + 1)
+        coeffs = [span_coeffs[d][row] for d in range(span_coeffs.shape[0])]  # (..., p + 1) each
+        return [[self._horner(c, w, inv_h, r) for c in coeffs] for r in derivs]
 
 
 def clamped_uniform_knots(n_ctrl: int, degree: int) -> np.ndarray:
@@ -309,14 +372,25 @@ def surface_points(
 ) -> np.ndarray:
     """`BSplineSurface.evaluate` for eager NumPy use (exports, plots, offsets), evaluated
     by SciPy, so that a process writing files neither traces nor compiles JAX code for
-    each new array shape. Not differentiable; equal to `evaluate` to rounding (tested)."""
-    u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+    each new array shape. A grid (``u`` of shape ``(a, 1)``, ``v`` of shape ``(1, b)``)
+    evaluates each basis once per row and column. Not differentiable; equal to
+    `evaluate` to rounding (tested)."""
+    u, v = np.asarray(u, float), np.asarray(v, float)
+    cp = np.asarray(surface.control_points)
+    n_u, n_v, dim = cp.shape
+    if u.ndim == 2 and v.ndim == 2 and u.shape[1] == 1 and v.shape[0] == 1:
+        # a grid (u as a column, v as a row): the basis once per u and per v, two products
+        nu = _basis_numpy(surface.knots_u, surface.degree_u, u[:, 0], du)
+        nv = _basis_numpy(surface.knots_v, surface.degree_v, v[0], dv)
+        along_v = (nv @ cp.transpose(1, 0, 2).reshape(n_v, n_u * dim)).reshape(-1, n_u, dim)
+        return np.tensordot(nu, along_v, axes=([1], [1]))
+    u, v = np.broadcast_arrays(u, v)
     nu = _basis_numpy(surface.knots_u, surface.degree_u, u.ravel(), du)
     nv = _basis_numpy(surface.knots_v, surface.degree_v, v.ravel(), dv)
-    cp = np.asarray(surface.control_points)
-    # contract v first, then u: a three-operand einsum would loop over n·i·j·k unoptimised
-    along_v = np.einsum("nj,ijk->nik", nv, cp)
-    return np.einsum("ni,nik->nk", nu, along_v).reshape(u.shape + (3,))
+    # contract v first (one matrix product), then u (a batched one); np.einsum loops over
+    # these contractions unoptimised, some 30× slower
+    along_v = (nv @ cp.transpose(1, 0, 2).reshape(n_v, n_u * dim)).reshape(-1, n_u, dim)
+    return np.matmul(nu[:, None, :], along_v)[:, 0].reshape(u.shape + (3,))
 
 
 def curve_points(knots, degree: int, control_points: ArrayLike, t: ArrayLike, deriv: int = 0) -> np.ndarray:

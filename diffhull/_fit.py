@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -96,14 +98,29 @@ def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
 
 
 def _project(t, points, ctrl, spline: SpanPolynomials, steps):
-    """Newton on ``(C(t) − Q)·C'(t) = 0`` per sample (Eq. 20), end samples held at 0 and 1."""
+    """Foot points: ``steps`` Newton steps on ``(C(t) − Q)·C'(t) = 0`` per sample (Eq. 20)
+    from ``t``, end samples held at 0 and 1. Differentiated implicitly (`_foot_points`);
+    with no steps ``t`` is kept as it is, and so is its derivative."""
+    if steps == 0:
+        return t.at[0].set(0.0).at[-1].set(1.0)
+    return _foot_points(spline, steps, t, points, ctrl)
+
+
+def _orthogonality(t, q, ctrl, spline: SpanPolynomials):
+    """``f = (C(t) − Q)·C'(t)`` (Eq. 20) and ``∂f/∂t = |C'|² + (C − Q)·C''`` per sample."""
+    c, c1, c2 = spline.curve_components(ctrl, t, (0, 1, 2))
+    r = [a - b for a, b in zip(c, q)]
+    f = sum(a * b for a, b in zip(r, c1))
+    return f, sum(a * a for a in c1) + sum(a * b for a, b in zip(r, c2))
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def _foot_points(spline: SpanPolynomials, steps: int, t, points, ctrl):
     max_step = 0.5 / (ctrl.shape[0] - spline.degree)
+    q = [points[:, d] for d in range(points.shape[-1])]
 
     def newton(_, t):
-        c, c1, c2 = spline.curve(ctrl, t, (0, 1, 2))
-        r = c - points
-        f = jnp.sum(r * c1, -1)
-        df = jnp.sum(c1 * c1, -1) + jnp.sum(r * c2, -1)
+        f, df = _orthogonality(t, q, ctrl, spline)
         step = jnp.where(df > 0, f / jnp.where(df > 0, df, 1.0), 0.0)
         # at most half a knot span at once, so a flat spot cannot scatter the foot points;
         # a smooth limiter (tanh), so that the fit stays a smooth function of its inputs
@@ -114,12 +131,36 @@ def _project(t, points, ctrl, spline: SpanPolynomials, steps):
     return t.at[0].set(0.0).at[-1].set(1.0)
 
 
+@_foot_points.defjvp
+def _foot_points_jvp(spline, steps, primals, tangents):
+    """The implicit derivative of the foot point, ``dt = −(∂f/∂Q·dQ + ∂f/∂P·dP) / ∂f/∂t``
+    at ``f = 0``, per sample; zero for the held ends, a foot point clipped to 0 or 1, or
+    ``∂f/∂t ≤ 0``. Exact for converged foot points, which the fit's are (the projection
+    residual after each sweep's Newton steps is at rounding level from the second sweep
+    on and ≤ 4e-9 in the first, on both presets); the starting ``t`` has no influence.
+    Its reverse pass costs one evaluation of ``f``, not the Newton steps unrolled."""
+    t, points, ctrl = primals
+    _, d_points, d_ctrl = tangents
+    ts = _foot_points(spline, steps, t, points, ctrl)
+    dim = points.shape[-1]
+
+    def f_of(points, ctrl):
+        return _orthogonality(ts, [points[:, d] for d in range(dim)], ctrl, spline)[0]
+
+    _, df = jax.jvp(f_of, (points, ctrl), (d_points, d_ctrl))
+    _, dfdt = _orthogonality(ts, [points[:, d] for d in range(dim)], ctrl, spline)
+    free = (ts > 0) & (ts < 1) & (dfdt > 0)
+    free = free.at[0].set(False).at[-1].set(False)
+    return ts, jnp.where(free, -df / jnp.where(free, dfdt, 1.0), 0.0)
+
+
 def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: DesignOptions):
     """One station: centripetal start, then ``fit_iterations`` sweeps of project-and-refit.
 
     The sweeps run a fixed count (a ``fori_loop``), so the fit is a smooth function of
-    the samples and reverse- and forward-mode AD differentiate it exactly as computed.
-    The count defines the result: the sweeps settle only over thousands of iterations
+    the samples, and AD differentiates through the sweeps, with each projection's foot
+    points differentiated implicitly (`_foot_points`; exact, as they converge). The
+    count defines the result: the sweeps settle only over thousands of iterations
     (the control points drift by centimetres along a nearly flat valley of the distance
     objective while the largest distance hardly changes; `benchmarks/fit_convergence.py`),
     so there is no practical converged fit to differentiate instead.
@@ -139,9 +180,8 @@ def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: Desi
     t = jax.lax.fori_loop(0, options.fit_iterations, sweep, t)
     ctrl = _constrained_lsq(t, points, d0, d1, spline)
     t = _project(t, points, ctrl, spline, options.projection_steps)
-    (r,) = spline.curve(ctrl, t)
-    r = r - points
-    dist = jnp.sqrt(jnp.sum(r**2, -1) + 1e-300)
+    (c,) = spline.curve_components(ctrl, t)
+    dist = jnp.sqrt(sum((a - points[:, d]) ** 2 for d, a in enumerate(c)) + 1e-300)
     return ctrl, t, dist
 
 

@@ -150,7 +150,11 @@ class DesignOptions(eqx.Module):
     - `n_samples_under`, `n_samples_above`: sample points on the underwater (Eq. 17)
       and above-water (quadratic Bézier) parts of each station.
     - `fit_iterations`: parameter-correction sweeps of the fit (project, refit), fixed.
-    - `projection_steps`: Newton steps of each point-to-curve projection per sweep.
+    - `projection_steps`: Newton steps of each point-to-curve projection per sweep. The
+      fit's derivatives treat the foot points as exact (the implicit derivative of Eq. 20):
+      exact when the projections converge, as they do at the default 3 (on both presets the
+      residual is ≤ 4e-9 in the first sweep and at rounding level after). With 1 step and
+      only 3 sweeps, derivatives were measured 0.3 % off finite differences.
     - `tolerance`: largest allowed sample-to-curve distance of a fitted station, m.
     - `loft_degree`: degree in v of the lofted surface (lowered to n_stations - 1 if needed).
     - `solver_rtol`, `solver_atol`, `max_steps`: Newton settings of the SAC/WL solves

@@ -135,8 +135,7 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
 def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 30, n_v: int = 80):
     """A 3-D view of both sides of the hull surface; saves a PNG when ``path`` is given."""
     s = hull.surface
-    u, v = np.meshgrid(np.linspace(0, 1, n_u), np.linspace(0, 1, n_v), indexing="ij")
-    pts = surface_points(s, u, v)
+    pts = surface_points(s, np.linspace(0, 1, n_u)[:, None], np.linspace(0, 1, n_v)[None, :])
     fig = _figure(figsize=(12, 5.5), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     ax.computed_zorder = False  # the waterline is drawn over the surface

@@ -122,10 +122,17 @@ def test_surface_points_equals_evaluate_with_derivatives_and_ends():
     u = np.concatenate([[0.0, 0.4, 1.0], rng.uniform(0, 1, 20)])
     v = np.concatenate([[0.0, 0.3, 1.0], rng.uniform(0, 1, 20)])
     for du, dv in [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1)]:
-        got = surface_points(s, u[:, None], v[None, :], du, dv)
+        got = surface_points(s, u[:, None], v[None, :], du, dv)  # the grid path
         want = np.asarray(s.evaluate(u[:, None], v[None, :], du, dv))
         assert got.shape == (23, 23, 3)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-11 * max(1.0, np.abs(want).max()))
+        paired = surface_points(s, u, v[::-1], du, dv)  # the pointwise path
+        want = np.asarray(s.evaluate(u, v[::-1], du, dv))
+        assert paired.shape == (23, 3)
+        np.testing.assert_allclose(paired, want, rtol=0, atol=1e-11 * max(1.0, np.abs(want).max()))
+        transposed = surface_points(s, v[None, :], u[:, None], du, dv)  # broadcast, not a grid
+        want = np.asarray(s.evaluate(v[None, :], u[:, None], du, dv))
+        np.testing.assert_allclose(transposed, want, rtol=0, atol=1e-11 * max(1.0, np.abs(want).max()))
 
 
 def test_curve_points_and_eager_area_moment_match_scipy():

@@ -1,3 +1,4 @@
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -116,3 +117,45 @@ def test_constrained_lsq_without_samples_under_a_basis_function_is_nan():
     got = _constrained_lsq(t, pts, jnp.array([0.0, 1.0]), jnp.array([1.0, 0.0]),
                            SpanPolynomials(clamped_uniform_knots(9, 3), 3))
     assert bool(jnp.all(jnp.isnan(got[1:-1]))) and bool(jnp.all(jnp.isfinite(got[jnp.array([0, -1])])))
+
+
+def test_foot_point_derivative_matches_finite_differences_of_converged_projection():
+    """The implicit derivative of the foot points (`_fit._foot_points`), forward and reverse,
+    against central differences of a projection run to convergence (40 Newton steps), w.r.t.
+    the control points and the samples; the held ends have zero derivative, and the start
+    parameters none."""
+    from diffhull._bspline import SpanPolynomials, clamped_uniform_knots
+    from diffhull._fit import _project
+
+    sp = SpanPolynomials(clamped_uniform_knots(7, 3), 3)
+    s = np.linspace(0, 1, 7)
+    ctrl = np.stack([np.sin(2 * s) + 0.1 * s**2, 1.5 * s - 0.2 * np.cos(3 * s)], -1)
+    t_true = np.linspace(0, 1, 25) ** 1.2
+    curve = np.asarray(sp.curve(jnp.asarray(ctrl), jnp.asarray(t_true))[0])
+    normal = np.stack([-np.gradient(curve[:, 1]), np.gradient(curve[:, 0])], -1)
+    rng = np.random.default_rng(0)
+    pts = curve + 0.01 * rng.standard_normal((25, 1)) * normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+    t0 = np.clip(t_true + 0.002 * rng.standard_normal(25), 0, 1)
+
+    def proj(c, q, steps=40):
+        return _project(jnp.asarray(t0), q, c, sp, steps)
+
+    base = np.asarray(proj(jnp.asarray(ctrl), jnp.asarray(pts)))
+    for _ in range(2):
+        dc, dq = rng.standard_normal(ctrl.shape), rng.standard_normal(pts.shape)
+        h = 1e-6
+        fd = (np.asarray(proj(jnp.asarray(ctrl + h * dc), jnp.asarray(pts + h * dq)))
+              - np.asarray(proj(jnp.asarray(ctrl - h * dc), jnp.asarray(pts - h * dq)))) / (2 * h)
+        # 3 steps (the default) from the same start: converged, so the same derivative
+        _, fwd = jax.jvp(lambda c, q: proj(c, q, 3), (jnp.asarray(ctrl), jnp.asarray(pts)),
+                         (jnp.asarray(dc), jnp.asarray(dq)))
+        np.testing.assert_allclose(np.asarray(fwd), fd, rtol=0, atol=1e-7 * np.max(np.abs(fd)))
+        assert fwd[0] == 0 and fwd[-1] == 0 and np.all(np.abs(fd[1:-1]) > 0)
+        w = rng.standard_normal(25)
+        gc, gq = jax.grad(lambda c, q: jnp.dot(w, proj(c, q, 3)), argnums=(0, 1))(
+            jnp.asarray(ctrl), jnp.asarray(pts))
+        np.testing.assert_allclose(float(jnp.sum(gc * dc) + jnp.sum(gq * dq)), np.dot(w, fd), rtol=1e-7)
+    assert np.max(np.abs(np.asarray(proj(jnp.asarray(ctrl), jnp.asarray(pts), 3)) - base)) < 1e-13
+    # no influence of the start parameters
+    gt = jax.grad(lambda t: jnp.sum(_project(t, jnp.asarray(pts), jnp.asarray(ctrl), sp, 3)))(jnp.asarray(t0))
+    assert np.all(np.asarray(gt) == 0)
