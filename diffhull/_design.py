@@ -80,13 +80,17 @@ def _stages(params: HullParameters, options: DesignOptions) -> Hull:
     return Hull(params, params, sac, wl, stations, fits, surface, v, status)
 
 
+_stages_jit = eqx.filter_jit(_stages)
+"""Nested in `_design` with closure: traced once for the closure's step and the final hull."""
+
+
 def _design(params: HullParameters, options: DesignOptions) -> Hull:
     if not options.closure:
         return _stages(params, options)
     from ._closure import closed_curve_parameters
 
-    curve, ok = closed_curve_parameters(params, options, _stages)
-    hull = _stages(curve, options)
+    curve, ok = closed_curve_parameters(params, options, _stages_jit)
+    hull = _stages_jit(curve, options)
     status = jnp.where(
         (hull.status == STATUS.successful) & ~ok, STATUS.closure_failed, hull.status
     )
