@@ -154,7 +154,8 @@ class DesignOptions(eqx.Module):
       fit's derivatives treat the foot points as exact (the implicit derivative of Eq. 20):
       exact when the projections converge, as they do at the default 3 (on both presets the
       residual is ≤ 4e-9 in the first sweep and at rounding level after). With 1 step and
-      only 3 sweeps, derivatives were measured 0.3 % off finite differences.
+      only 3 sweeps (the closure test's small sizes) they were measured up to 0.3 % of a
+      derivative's size off finite differences (2.8 % on a small component).
     - `tolerance`: largest allowed sample-to-curve distance of a fitted station, m.
     - `loft_degree`: degree in v of the lofted surface (lowered to n_stations - 1 if needed).
     - `solver_rtol`, `solver_atol`, `max_steps`: Newton settings of the SAC/WL solves

@@ -95,7 +95,7 @@ def test_closure_directional_derivatives_match_finite_differences():
     p = dh.presets.sailing_ship()
     # small static sizes keep the closure's compiled graph (designs inside a fixed point,
     # differentiated both ways) cheap; the default 3 projection steps, so that the foot
-    # points converge and their implicit derivative is exact (with 1 step: 0.3 % off)
+    # points converge and their implicit derivative is exact (with 1 step: up to 0.3 % off)
     opts = dh.DesignOptions(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6,
                             fit_iterations=3, projection_steps=3, tolerance=1.0, closure=True)
     flat, unflat, names = _flat(p)
