@@ -31,12 +31,11 @@ def residuals(stations, o: dh.DesignOptions) -> np.ndarray:
     def one(q, d0, d1, straight):
         t_chord = _fit.centripetal(q, exponent=1.0)
         t = jnp.where(straight, t_chord, _fit.centripetal(q))
-        qs = [q[:, d] for d in range(q.shape[-1])]
         out = []
         for k in range(o.fit_iterations + 1):  # the sweeps, then the final projection
             ctrl = _fit._constrained_lsq(t, q, d0, d1, sp)
             t = _fit._project(t, q, ctrl, sp, o.projection_steps)
-            f, df = _fit._orthogonality(t, qs, ctrl, sp)
+            f, df = _fit._orthogonality(t, q, ctrl, sp)
             out.append(jnp.where(straight, 0.0, jnp.max(jnp.abs(f / df)[1:-1])))
             t = jnp.where(straight, t_chord, t)
         return jnp.stack(out)

@@ -217,8 +217,9 @@ class SpanPolynomials:
         features = jnp.where(one_hot[..., None], powers[..., None, :], 0.0).reshape(t.shape + (n_spans * p1,))
         tables = []
         for r in derivs:
+            table = self._derivative_table(r).transpose(0, 2, 1)  # (n_spans, ≤ p + 1, n)
             d = np.zeros((n_spans, p1, n))
-            d[:, : max(p1 - r, 0)] = self._derivative_table(r).transpose(0, 2, 1)[:, : max(p1 - r, 0)]
+            d[:, : table.shape[1]] = table
             tables.append(d.reshape(n_spans * p1, n))
         return list(jnp.split(features @ np.concatenate(tables, axis=1), len(derivs), axis=-1))
 
@@ -378,18 +379,19 @@ def surface_points(
     u, v = np.asarray(u, float), np.asarray(v, float)
     cp = np.asarray(surface.control_points)
     n_u, n_v, dim = cp.shape
-    if u.ndim == 2 and v.ndim == 2 and u.shape[1] == 1 and v.shape[0] == 1:
-        # a grid (u as a column, v as a row): the basis once per u and per v, two products
-        nu = _basis_numpy(surface.knots_u, surface.degree_u, u[:, 0], du)
-        nv = _basis_numpy(surface.knots_v, surface.degree_v, v[0], dv)
-        along_v = (nv @ cp.transpose(1, 0, 2).reshape(n_v, n_u * dim)).reshape(-1, n_u, dim)
-        return np.tensordot(nu, along_v, axes=([1], [1]))
-    u, v = np.broadcast_arrays(u, v)
-    nu = _basis_numpy(surface.knots_u, surface.degree_u, u.ravel(), du)
-    nv = _basis_numpy(surface.knots_v, surface.degree_v, v.ravel(), dv)
-    # contract v first (one matrix product), then u (a batched one); np.einsum loops over
-    # these contractions unoptimised, some 30× slower
+    grid = u.ndim == 2 and v.ndim == 2 and u.shape[1] == 1 and v.shape[0] == 1
+    if grid:  # u as a column, v as a row: each basis once per u and per v
+        u_at, v_at = u[:, 0], v[0]
+    else:
+        u, v = np.broadcast_arrays(u, v)
+        u_at, v_at = u.ravel(), v.ravel()
+    nu = _basis_numpy(surface.knots_u, surface.degree_u, u_at, du)
+    nv = _basis_numpy(surface.knots_v, surface.degree_v, v_at, dv)
+    # contract v first (one matrix product), then u; np.einsum loops over these
+    # contractions unoptimised, some 30× slower
     along_v = (nv @ cp.transpose(1, 0, 2).reshape(n_v, n_u * dim)).reshape(-1, n_u, dim)
+    if grid:
+        return np.tensordot(nu, along_v, axes=([1], [1]))
     return np.matmul(nu[:, None, :], along_v)[:, 0].reshape(u.shape + (3,))
 
 

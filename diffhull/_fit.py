@@ -98,18 +98,16 @@ def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
 
 
 def _project(t, points, ctrl, spline: SpanPolynomials, steps):
-    """Foot points: ``steps`` Newton steps on ``(C(t) − Q)·C'(t) = 0`` per sample (Eq. 20)
-    from ``t``, end samples held at 0 and 1. Differentiated implicitly (`_foot_points`);
-    with no steps ``t`` is kept as it is, and so is its derivative."""
-    if steps == 0:
-        return t.at[0].set(0.0).at[-1].set(1.0)
+    """Foot points: ``steps`` (≥ 1) Newton steps on ``(C(t) − Q)·C'(t) = 0`` per sample
+    (Eq. 20) from ``t``, end samples held at 0 and 1. Differentiated implicitly
+    (`_foot_points`)."""
     return _foot_points(spline, steps, t, points, ctrl)
 
 
-def _orthogonality(t, q, ctrl, spline: SpanPolynomials):
+def _orthogonality(t, points, ctrl, spline: SpanPolynomials):
     """``f = (C(t) − Q)·C'(t)`` (Eq. 20) and ``∂f/∂t = |C'|² + (C − Q)·C''`` per sample."""
     c, c1, c2 = spline.curve_components(ctrl, t, (0, 1, 2))
-    r = [a - b for a, b in zip(c, q)]
+    r = [a - points[:, d] for d, a in enumerate(c)]
     f = sum(a * b for a, b in zip(r, c1))
     return f, sum(a * a for a in c1) + sum(a * b for a, b in zip(r, c2))
 
@@ -117,10 +115,9 @@ def _orthogonality(t, q, ctrl, spline: SpanPolynomials):
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
 def _foot_points(spline: SpanPolynomials, steps: int, t, points, ctrl):
     max_step = 0.5 / (ctrl.shape[0] - spline.degree)
-    q = [points[:, d] for d in range(points.shape[-1])]
 
     def newton(_, t):
-        f, df = _orthogonality(t, q, ctrl, spline)
+        f, df = _orthogonality(t, points, ctrl, spline)
         step = jnp.where(df > 0, f / jnp.where(df > 0, df, 1.0), 0.0)
         # at most half a knot span at once, so a flat spot cannot scatter the foot points;
         # a smooth limiter (tanh), so that the fit stays a smooth function of its inputs
@@ -142,13 +139,8 @@ def _foot_points_jvp(spline, steps, primals, tangents):
     t, points, ctrl = primals
     _, d_points, d_ctrl = tangents
     ts = _foot_points(spline, steps, t, points, ctrl)
-    dim = points.shape[-1]
-
-    def f_of(points, ctrl):
-        return _orthogonality(ts, [points[:, d] for d in range(dim)], ctrl, spline)[0]
-
-    _, df = jax.jvp(f_of, (points, ctrl), (d_points, d_ctrl))
-    _, dfdt = _orthogonality(ts, [points[:, d] for d in range(dim)], ctrl, spline)
+    _, df, dfdt = jax.jvp(lambda q, c: _orthogonality(ts, q, c, spline), (points, ctrl),
+                          (d_points, d_ctrl), has_aux=True)
     free = (ts > 0) & (ts < 1) & (dfdt > 0)
     free = free.at[0].set(False).at[-1].set(False)
     return ts, jnp.where(free, -df / jnp.where(free, dfdt, 1.0), 0.0)
