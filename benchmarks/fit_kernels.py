@@ -7,9 +7,11 @@
    (`SpanPolynomials.curve_components`, what it uses now): warm time of ``projection_steps`` Newton steps for every sample,
    and of the whole fit stage.
 2. Least squares and the basis's derivative in t: QR of the interior basis with the
-   derivative traced through the Cox–de Boor recursion (before) against the Gram matrix
-   with a Cholesky solve and the basis's custom JVP (now): warm time of the fit stage and
-   of the gradient of its control points (a sum of squares) w.r.t. the samples.
+   derivative traced through the Cox–de Boor recursion (first) and the Gram matrix with a
+   Cholesky solve and the basis's custom JVP, differentiated by AD through the
+   factorisation (second) or through its optimality conditions (`_fit._lsq`, now): warm
+   time of the fit stage and of the gradient of its control points (a sum of squares)
+   w.r.t. the samples.
 
 Each prints the largest difference of the results.
 """
@@ -66,6 +68,12 @@ def _qr_lsq(t, points, d0, d1, spline):
     return jnp.concatenate([q0[None], (q0 + alpha * d0)[None], interior, (qn - gamma * d1)[None], qn[None]], 0)
 
 
+def _ad_lsq(t, points, d0, d1, spline):
+    """The fit's least squares differentiated by AD through its Cholesky factorisation
+    (before `_fit._lsq` had its own JVP)."""
+    return _fit._lsq_solve(basis(spline.knots, spline.degree, t), points, d0, d1)[0]
+
+
 def _traced_basis_set(knots, degree, t, derivs):
     """`_bspline._basis_set` without the custom JVP: AD through the recursion."""
     return _bspline._basis_recursion(np.asarray(knots, float), degree, jnp.asarray(t, float), derivs)
@@ -78,7 +86,8 @@ def compare_lsq(st, o, span, repeat=3):
         return lambda q, a, b, s: jax.vmap(jax.vmap(lambda *x: _fit.fit_station(*x, span, o)[0]))(q, a, b, s)
 
     variants = {"QR, traced derivative": (_qr_lsq, _traced_basis_set),
-                "Cholesky, basis JVP": (_fit._constrained_lsq, _bspline._basis_set)}  # fmt: skip
+                "Cholesky, AD through it": (_ad_lsq, _bspline._basis_set),
+                "Cholesky, its own JVP": (_fit._constrained_lsq, _bspline._basis_set)}  # fmt: skip
     saved = _fit._constrained_lsq, _bspline._basis_set
     compiled = {}
     try:
@@ -99,10 +108,11 @@ def compare_lsq(st, o, span, repeat=3):
         tf, tg = np.min(times[name], axis=0)
         rows[name] = (fwd(*args), grad(args[0]), tf, tg)
         print(f"{name:22s} fit stage {tf * 1e3:8.1f} ms   gradient {tg * 1e3:8.1f} ms   ({tg / tf:.1f}× the fit)")
-    (ca, ga, fa, gta), (cb, gb, fb, gtb) = rows.values()
-    print(f"ratio before ÷ now: fit stage {fa / fb:.2f}×, gradient {gta / gtb:.2f}×")
-    print(f"max |Δ control point| {float(jnp.max(jnp.abs(ca - cb))):.1e} m, "
-          f"max |Δ gradient| / max |gradient| {float(jnp.max(jnp.abs(ga - gb)) / jnp.max(jnp.abs(ga))):.1e}")  # fmt: skip
+    *before, (name_b, (cb, gb, fb, gtb)) = rows.items()
+    for name_a, (ca, ga, fa, gta) in before:
+        print(f"{name_a} ÷ {name_b}: fit stage {fa / fb:.2f}×, gradient {gta / gtb:.2f}×; "
+              f"max |Δ control point| {float(jnp.max(jnp.abs(ca - cb))):.1e} m, "
+              f"max |Δ gradient| / max |gradient| {float(jnp.max(jnp.abs(ga - gb)) / jnp.max(jnp.abs(ga))):.1e}")  # fmt: skip
 
 
 def main():

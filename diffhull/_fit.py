@@ -67,34 +67,88 @@ def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
     (no samples under some interior basis function) the Cholesky factor is NaN, so are
     the control points, and the station fails its tolerance check (NaN ≤
     tolerance is False), so the status says so.
+
+    Derivatives come from the optimality conditions (`_lsq`'s JVP) with the forward's
+    Cholesky factor, not from AD through the factorisation: forward-mode AD through
+    ``cho_factor`` hung XLA:CPU (jax 0.10.2) with 2100 stations in a batch
+    (`tests/test_fit_loft.py`). The two agree to ≤ 1e-14 relative on 2100 sailing-ship
+    stations and cost about the same in the fit's gradient (`benchmarks/fit_kernels.py`).
     """
-    a = basis(spline.knots, spline.degree, t)  # (n_pts, n_ctrl)
-    n = a.shape[-1]
-    g, h = a.T @ a, a.T @ points
-    q0, qn = points[0], points[-1]
-    inner = slice(2, n - 2)
+    return _lsq(basis(spline.knots, spline.degree, t), points, d0, d1)
 
-    def fixed(rows):  # the rows' residual with α = γ = 0 and no interior points
-        return (g[rows, 0] + g[rows, 1])[..., None] * q0 + (g[rows, n - 2] + g[rows, n - 1])[..., None] * qn - h[rows]
 
-    factor = jax.scipy.linalg.cho_factor(g[inner, inner])
-    rhs = jnp.concatenate([-fixed(inner), g[inner, 1][:, None], g[inner, n - 2][:, None]], axis=1)
-    sol = jax.scipy.linalg.cho_solve(factor, rhs)
-    x0, w_a, w_g = sol[:, :2], sol[:, 2], sol[:, 3]  # X = x0 − α·w_a d0ᵀ + γ·w_g d1ᵀ
+def _schur(g, d0, d1, x0, w, e1, e2):
+    """Control points ``M z`` of the constrained system's solution ``z = (α, γ, X)`` for the
+    rows' right-hand sides: ``x0 = G_II⁻¹ b_I`` (interior rows), ``e1`` and ``e2`` (the α and
+    γ rows, as ``d0·Y_1`` and ``d1·Y_{N−1}``), with ``w = G_II⁻¹ [G_I1, G_I,N−1]``. Rows 0
+    and N are zero."""
+    n, inner = g.shape[0], slice(2, g.shape[0] - 2)
+    w_a, w_g = w[:, 0], w[:, 1]  # X = x0 − α·w_a d0ᵀ + γ·w_g d1ᵀ
 
-    def row(r):  # row r's residual = c + α·k_a·d0 + γ·k_g·d1
-        return fixed(r) + g[r, inner] @ x0, g[r, 1] - g[r, inner] @ w_a, g[r, inner] @ w_g - g[r, n - 2]
+    def row(r):  # row r of G·Mz = G_rI x0 + α·k_a·d0 + γ·k_g·d1
+        return g[r, inner] @ x0, g[r, 1] - g[r, inner] @ w_a, g[r, inner] @ w_g - g[r, n - 2]
 
     (c1, k1a, k1g), (c2, k2a, k2g) = row(1), row(n - 2)
     m = jnp.array([[k1a * (d0 @ d0), k1g * (d0 @ d1)], [k2a * (d1 @ d0), k2g * (d1 @ d1)]])
     det = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
-    f1, f2 = -(d0 @ c1), -(d1 @ c2)
+    f1, f2 = e1 - d0 @ c1, e2 - d1 @ c2
     alpha = (f1 * m[1, 1] - m[0, 1] * f2) / det
     gamma = (m[0, 0] * f2 - m[1, 0] * f1) / det
     interior = x0 - alpha * w_a[:, None] * d0 + gamma * w_g[:, None] * d1
-    return jnp.concatenate(
-        [q0[None], (q0 + alpha * d0)[None], interior, (qn - gamma * d1)[None], qn[None]], axis=0
-    )
+    return _rows(alpha * d0, interior, -gamma * d1), alpha, gamma
+
+
+def _rows(second, interior, second_last, first=None, last=None):
+    """Control points from their rows; the first and last rows zero unless given."""
+    zero = jnp.zeros(2, interior.dtype)
+    first, last = (zero if r is None else r for r in (first, last))
+    return jnp.concatenate([first[None], second[None], interior, second_last[None], last[None]], 0)
+
+
+def _ends(q0, qn, n):
+    """The held part of the control points: ``Q0`` in rows 0, 1 and ``Qn`` in rows N−1, N."""
+    return _rows(q0, jnp.zeros((n - 4, 2), q0.dtype), qn, q0, qn)
+
+
+def _lsq_solve(a, points, d0, d1):
+    n, inner = a.shape[-1], slice(2, a.shape[-1] - 2)
+    g = a.T @ a
+    p_fix = _ends(points[0], points[-1], n)
+    y = a.T @ points - g @ p_fix  # Y = H − G·P_fix: the system's right-hand side is MᵀY
+    factor = jax.scipy.linalg.cho_factor(g[inner, inner])
+    sol = jax.scipy.linalg.cho_solve(factor, jnp.concatenate([y[inner], g[inner, 1][:, None], g[inner, n - 2][:, None]], 1))
+    x0, w = sol[:, :2], sol[:, 2:]
+    mz, alpha, gamma = _schur(g, d0, d1, x0, w, d0 @ y[1], d1 @ y[n - 2])
+    return p_fix + mz, (g, factor, w, alpha, gamma)
+
+
+@jax.custom_jvp
+def _lsq(a, points, d0, d1):
+    """`_constrained_lsq` for the basis matrix ``a``; differentiated through its
+    optimality conditions (below), not through the factorisation."""
+    return _lsq_solve(a, points, d0, d1)[0]
+
+
+@_lsq.defjvp
+def _lsq_jvp(primals, tangents):
+    """Differentiating the optimality conditions ``Mᵀ(G·P − H) = 0``, ``P = P_fix + M z``:
+    ``K dz = Mᵀ dY − dMᵀ Γ`` with ``K = MᵀGM``, ``Γ = Aᵀ(AP − Q)`` and ``dY = Aᵀ(dQ − dA P)
+    − dAᵀ(AP − Q) − G(dP_fix + dM z)``; solved with the forward's Cholesky factor and Schur
+    complement (`_schur`), so its transpose (the reverse pass) is the same solve again."""
+    a, points, d0, d1 = primals
+    da, dq, dd0, dd1 = tangents
+    p, (g, factor, w, alpha, gamma) = _lsq_solve(a, points, d0, d1)
+    n, inner = a.shape[-1], slice(2, a.shape[-1] - 2)
+    res = a @ p - points
+    big_g = a.T @ res
+    dm_z = _rows(alpha * dd0, jnp.zeros((n - 4, 2), p.dtype), -gamma * dd1)
+    dp_fix = _ends(dq[0], dq[-1], n)
+    dy = a.T @ (dq - da @ p) - da.T @ res - g @ (dp_fix + dm_z)
+    x0 = jax.scipy.linalg.cho_solve(factor, dy[inner])
+    e1 = d0 @ dy[1] - dd0 @ big_g[1]
+    e2 = d1 @ dy[n - 2] - dd1 @ big_g[n - 2]
+    mdz, _, _ = _schur(g, d0, d1, x0, w, e1, e2)
+    return p, dp_fix + dm_z + mdz
 
 
 def _project(t, points, ctrl, spline: SpanPolynomials, steps):

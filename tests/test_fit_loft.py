@@ -107,6 +107,77 @@ def test_constrained_lsq_matches_full_system_lstsq(n_ctrl):
     np.testing.assert_allclose(np.asarray(got), want, rtol=0, atol=1e-11)
 
 
+def _lsq_case(n_ctrl, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 58)]))
+    pts = np.stack([np.cos(3 * t), t**2], -1) + 0.01 * rng.normal(size=(60, 2))
+    return [jnp.asarray(x) for x in (t, pts, [0.3, 1.0], [1.0, -0.2])]
+
+
+@pytest.mark.parametrize("n_ctrl", [6, 9])
+def test_constrained_lsq_derivative_matches_finite_differences(n_ctrl):
+    """The least squares' own JVP (optimality conditions, `_fit._lsq`) against central
+    differences of its values, in a random direction of (t, samples, d0, d1) at once; its
+    transpose (reverse mode) against the JVP: ⟨c, J v⟩ = ⟨Jᵀc, v⟩."""
+    from diffhull._bspline import SpanPolynomials, clamped_uniform_knots
+    from diffhull._fit import _constrained_lsq
+
+    spline = SpanPolynomials(clamped_uniform_knots(n_ctrl, 3), 3)
+    x = _lsq_case(n_ctrl)
+    rng = np.random.default_rng(1)
+    v = [jnp.asarray(rng.normal(size=a.shape)) for a in x]
+    v[0] = v[0].at[jnp.array([0, -1])].set(0.0) * 1e-3  # t: interior only, keep the order
+
+    def f(*a):
+        return _constrained_lsq(*a, spline)
+
+    h = 1e-5
+    fd = (f(*[a + h * d for a, d in zip(x, v)]) - f(*[a - h * d for a, d in zip(x, v)])) / (2 * h)
+    y, jv = jax.jvp(f, tuple(x), tuple(v))
+    scale = float(jnp.max(jnp.abs(fd)))
+    assert scale > 1e-3
+    np.testing.assert_allclose(np.asarray(jv), np.asarray(fd), rtol=0, atol=1e-7 * scale)
+    c = jnp.asarray(rng.normal(size=y.shape))
+    jt = jax.vjp(f, *x)[1](c)
+    lhs, rhs = float(jnp.sum(c * jv)), sum(float(jnp.sum(a * b)) for a, b in zip(jt, v))
+    assert abs(lhs - rhs) <= 1e-12 * abs(lhs)
+
+
+def test_constrained_lsq_forward_mode_on_a_large_batch_completes():
+    """Forward-mode AD through ``cho_factor`` hung XLA:CPU (jax 0.10.2: idle CPU, the
+    result never ready) with 2100 stations in a batch (100 sailing ships): four of four
+    runs of this script (ten calls each) and both ``jvp`` runs of 100 full designs tried.
+    The least squares' own JVP avoids it: ten of ten runs finished. In a subprocess with
+    a timeout, so a hang fails the test."""
+    script = """
+import jax, jax.numpy as jnp, numpy as np
+jax.config.update("jax_enable_x64", True)
+from diffhull._bspline import SpanPolynomials, clamped_uniform_knots
+from diffhull._fit import _constrained_lsq
+rng = np.random.default_rng(0)
+t = np.sort(np.concatenate([np.zeros((2100, 1)), np.ones((2100, 1)), rng.uniform(0, 1, (2100, 58))], 1), 1)
+pts = np.stack([np.cos(3 * t), t**2], -1) + 0.01 * rng.normal(size=t.shape + (2,))
+d0, d1 = np.tile([0.3, 1.0], (2100, 1)), np.tile([1.0, -0.2], (2100, 1))
+x = [jnp.asarray(a) for a in (t, pts, d0, d1)]
+dt = 1e-3 * rng.normal(size=t.shape)
+dt[:, [0, -1]] = 0.0
+v = [jnp.asarray(dt), jnp.ones_like(x[1]), jnp.ones_like(x[2]), jnp.ones_like(x[3])]
+sp = SpanPolynomials(clamped_uniform_knots(9, 3), 3)
+f = jax.vmap(lambda *a: _constrained_lsq(*a, sp))
+jvp = jax.jit(lambda x, v: jax.jvp(f, x, v)[1])
+for _ in range(10):  # the hang was intermittent: about one run in three
+    jv = jax.block_until_ready(jvp(tuple(x), tuple(v)))
+one = jax.jvp(lambda *a: _constrained_lsq(*a, sp), tuple(a[7] for a in x), tuple(a[7] for a in v))[1]
+print(float(jnp.max(jnp.abs(jv[7] - one))))
+"""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert float(proc.stdout.split()[-1]) < 1e-12
+
+
 def test_constrained_lsq_without_samples_under_a_basis_function_is_nan():
     """Rank deficiency shows as NaN control points (then the station fails its check)."""
     from diffhull._bspline import SpanPolynomials, clamped_uniform_knots
