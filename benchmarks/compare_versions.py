@@ -7,7 +7,8 @@ package ``diffhull_base`` (the package imports itself relatively), so both versi
 the same process, interleaved round by round: a slow spell of the machine hits both.
 Timed on the sailing ship, default options: the fit stage and the gradient of its control
 points (batch of stations), a single design and a vmapped batch, hydrostatics forward, one
-reverse-mode gradient and the jacrev of 10 fields. Prints the best time of each and the
+reverse-mode gradient, the jacrev of 10 fields, and Michell's wave resistance of a design
+with its gradient. Prints the best time of each and the
 ratio base ÷ new, then the largest relative difference of the results.
 """
 
@@ -49,6 +50,9 @@ def _cases(dh, batch_size: int):
 
     args = (st.points, st.tangent_keel, st.tangent_deck, st.straight)
 
+    michell = importlib.import_module(dh.__name__ + ".resistance").michell
+    speed = 0.3 * (9.80665 * float(p.lwl)) ** 0.5
+
     def hyd(q):
         h = dh.hydrostatics(design_fn(q, o), q.draught)
         return jnp.stack([getattr(h, n) for n in FIELDS])
@@ -61,6 +65,8 @@ def _cases(dh, batch_size: int):
         "hydrostatics forward": (jax.jit(hyd), (p,)),
         "grad of displacement": (jax.jit(jax.grad(lambda q: hyd(q)[0])), (p,)),
         "jacrev of 10 fields": (jax.jit(jax.jacrev(hyd)), (p,)),
+        "michell, Fn 0.3": (jax.jit(lambda q: michell(design_fn(q, o), speed)), (p,)),
+        "grad of michell": (jax.jit(jax.grad(lambda q: michell(design_fn(q, o), speed))), (p,)),
     }
 
 

@@ -3,9 +3,10 @@ after N project-and-refit sweeps, against a long run, for one preset.
 
     python benchmarks/fit_convergence.py [--preset sailing_ship] [--long 3000]
 
-Prints, for N = 30, 120, 500, 1000 and 2·long, the largest control-point difference to
-the ``long``-sweep fit (m), the largest sample distance (mm), and per station the drift
-between 1000 and ``long`` sweeps.
+Prints, for N = 2, 5, 10, 20, 30 (the default), 120, 500, 1000 and 2·long, the largest
+control-point difference to the ``long``-sweep fit (m), the largest sample distance (mm;
+how many sweeps the 2 mm tolerance needs), and per station the drift between 1000 and
+``long`` sweeps.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ def main():
     ref, ref_d = fit(args.long)
     print(f"{args.preset}: {st.points.shape[0]} stations; reference {args.long} sweeps, "
           f"largest distance {ref_d.max() * 1e3:.3f} mm")  # fmt: skip
-    for n in (30, 120, 500, 1000, 2 * args.long):
+    for n in (2, 5, 10, 20, 30, 120, 500, 1000, 2 * args.long):
         c, d = fit(n)
         print(f"{n:6d} sweeps: max |Δ control point| {np.abs(c - ref).max():.4f} m, "
               f"largest distance {d.max() * 1e3:.3f} mm")  # fmt: skip

@@ -1,5 +1,6 @@
 """Benchmarks, side by side in one process: diffhull against the SciPy reference, vmap
-throughput and memory, gradient cost, compile and cold-process time, cost growth.
+throughput and memory, gradient cost, resistance objectives, compile and cold-process
+time, cost growth.
 
     python benchmarks/run.py [--quick] [--json results.json] [--preset sailing_ship]
 
@@ -37,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import diffhull as dh  # noqa: E402
 
 FIELDS = ("displacement", "lcb", "vcb", "awp", "lcf", "bmt", "bml", "kmt", "kml", "wetted_area")
-SECTIONS = ("reference", "compile", "gradient", "vmap", "cli", "growth")
+SECTIONS = ("reference", "compile", "gradient", "resistance", "vmap", "cli", "growth")
 
 
 def _times(fn, repeat):
@@ -118,6 +119,27 @@ def bench_compile_and_gradient(p, opts, repeat, out, do_gradient):
         "finite_differences_s": 2 * n_params * t_f,
         "finite_differences_over_jacrev": 2 * n_params * t_f / t_r,
     }
+
+
+def bench_resistance(p, opts, repeat):
+    """Michell's wave resistance (default quadrature, Fn 0.3) and Holtrop & Mennen's total of
+    a design, forward and ``jax.grad`` w.r.t. the parameters, against the design alone."""
+    from diffhull.resistance import holtrop_mennen_of, michell
+
+    speed = 0.3 * float(np.sqrt(9.80665 * float(p.lwl)))
+    objectives = {"michell": lambda h: michell(h, speed),
+                  "holtrop_mennen": lambda h: holtrop_mennen_of(h, speed).total}  # fmt: skip
+    design = jax.jit(lambda q: dh.design(q, opts, throw=False).surface.control_points).lower(p).compile()
+    t_d = _median(lambda: design(p), repeat)
+    out = {"speed_m_s": speed, "froude": 0.3, "design_s": t_d}
+    for name, obj in objectives.items():
+        f = jax.jit(lambda q: obj(dh.design(q, opts, throw=False))).lower(p).compile()
+        g = jax.jit(jax.grad(lambda q: obj(dh.design(q, opts, throw=False)))).lower(p).compile()
+        t_f, t_g = _median(lambda: f(p), repeat), _median(lambda: g(p), repeat)
+        out[name] = {"forward_s": t_f, "grad_s": t_g, "forward_over_design": t_f / t_d, "grad_over_forward": t_g / t_f}
+        print(f"  {name}: design + objective {1e3 * t_f:.1f} ms ({t_f / t_d:.1f}× the design), "
+              f"grad {1e3 * t_g:.1f} ms ({t_g / t_f:.1f}× its forward)", flush=True)
+    return out
 
 
 def bench_vmap(p, opts, batches, repeat):
@@ -213,6 +235,9 @@ def main() -> None:
     if "compile" not in skip or "gradient" not in skip:
         print("compile and gradient ...", flush=True)
         bench_compile_and_gradient(p, opts, repeat, out, "gradient" not in skip)
+    if "resistance" not in skip:
+        print("resistance ...", flush=True)
+        out["resistance"] = bench_resistance(p, opts, repeat)
     if "vmap" not in skip:
         print("vmap ...", flush=True)
         out["vmap"] = bench_vmap(p, opts, batches, repeat)

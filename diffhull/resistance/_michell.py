@@ -166,6 +166,33 @@ def _moments(b: Array, n: int) -> tuple[Array, Array]:
     )
 
 
+def _contract(e, a):
+    return jnp.einsum("cpjd,pjd->cpj", e, a)
+
+
+@jax.custom_jvp
+def _depth_sums(kap, wgt, wd, zeta):
+    """``Σ_d w·exp(κ_c ζ)`` over the depth nodes for ``w = wgt`` and ``w = wd``: the
+    depth-integrated density of each λ node ``c`` at each x node, ``(C, P, n_x)`` each.
+    Its JVP contracts the exponentials, computed once, with the tangents (``einsum``): XLA
+    made the reverse pass of the elementwise form's AD more than 10× its forward, which
+    dominated `michell`'s gradient (`benchmarks/compare_versions.py`)."""
+    e = jnp.exp(kap[:, None, None, None] * zeta)  # fused into the sums, not stored
+    return jnp.sum(wgt * e, -1), jnp.sum(wd * e, -1)
+
+
+@_depth_sums.defjvp
+def _depth_sums_jvp(primals, tangents):
+    kap, wgt, wd, zeta = primals
+    dk, dw, dwd, dz = tangents
+    e = jnp.exp(kap[:, None, None, None] * zeta)
+    k, dk = kap[:, None, None], dk[:, None, None]
+    out = _contract(e, wgt), _contract(e, wd)
+    d_out = tuple(_contract(e, dv) + k * _contract(e, v * dz) + dk * _contract(e, v * zeta)
+                  for v, dv in ((wgt, dw), (wd, dwd)))  # fmt: skip
+    return out, d_out
+
+
 def _cut_params(coeffs: Array, knots: Array, degree: int, target: Array) -> Array:
     """`_monotone_root` for a batch of coefficient rows ``(..., n)`` at one target."""
     flat = coeffs.reshape(-1, coeffs.shape[-1])
@@ -238,9 +265,8 @@ def _michell(surface: BSplineSurface, speed, draught, rho, g, opts) -> Array:
     def integrand(t):  # |A|^2 lambda at a chunk of t
         lam = jnp.sqrt(1.0 + t**2)
         kap, q = k0 * lam**2, k0 * lam
-        e = jnp.exp(kap[:, None, None, None] * zeta)
-        gr = jnp.sum(wgt * e, -1)  # depth-integrated density at the x nodes (C, P, n_x)
-        gi = q[:, None, None] * jnp.sum(wgt * delta * e, -1)
+        gr, gi = _depth_sums(kap, wgt, wgt * delta, zeta)  # at the x nodes (C, P, n_x)
+        gi = q[:, None, None] * gi
         mr, mi = _moments(q[:, None] * xh, n_x)  # (C, P, n_x)
         lr, li = mr @ lagrange, mi @ lagrange
         cr, ci = jnp.cos(q[:, None] * xc)[..., None], jnp.sin(q[:, None] * xc)[..., None]
