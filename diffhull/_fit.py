@@ -116,7 +116,8 @@ def _lsq_solve(a, points, d0, d1):
     p_fix = _ends(points[0], points[-1], n)
     y = a.T @ points - g @ p_fix  # Y = H − G·P_fix: the system's right-hand side is MᵀY
     factor = jax.scipy.linalg.cho_factor(g[inner, inner])
-    sol = jax.scipy.linalg.cho_solve(factor, jnp.concatenate([y[inner], g[inner, 1][:, None], g[inner, n - 2][:, None]], 1))
+    rhs = jnp.concatenate([y[inner], g[inner, 1][:, None], g[inner, n - 2][:, None]], 1)
+    sol = jax.scipy.linalg.cho_solve(factor, rhs)
     x0, w = sol[:, :2], sol[:, 2:]
     mz, alpha, gamma = _schur(g, d0, d1, x0, w, d0 @ y[1], d1 @ y[n - 2])
     return p_fix + mz, (g, factor, w, alpha, gamma)
