@@ -107,7 +107,7 @@ def test_constrained_lsq_matches_full_system_lstsq(n_ctrl):
     np.testing.assert_allclose(np.asarray(got), want, rtol=0, atol=1e-11)
 
 
-def _lsq_case(n_ctrl, seed=0):
+def _lsq_case(seed=0):
     rng = np.random.default_rng(seed)
     t = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, 58)]))
     pts = np.stack([np.cos(3 * t), t**2], -1) + 0.01 * rng.normal(size=(60, 2))
@@ -123,7 +123,7 @@ def test_constrained_lsq_derivative_matches_finite_differences(n_ctrl):
     from diffhull._fit import _constrained_lsq
 
     spline = SpanPolynomials(clamped_uniform_knots(n_ctrl, 3), 3)
-    x = _lsq_case(n_ctrl)
+    x = _lsq_case()
     rng = np.random.default_rng(1)
     v = [jnp.asarray(rng.normal(size=a.shape)) for a in x]
     v[0] = v[0].at[jnp.array([0, -1])].set(0.0) * 1e-3  # t: interior only, keep the order
@@ -165,7 +165,7 @@ v = [jnp.asarray(dt), jnp.ones_like(x[1]), jnp.ones_like(x[2]), jnp.ones_like(x[
 sp = SpanPolynomials(clamped_uniform_knots(9, 3), 3)
 f = jax.vmap(lambda *a: _constrained_lsq(*a, sp))
 jvp = jax.jit(lambda x, v: jax.jvp(f, x, v)[1])
-for _ in range(10):  # the hang was intermittent: about one run in three
+for _ in range(10):  # intermittent: one call hung in one run of three, ten in four of four
     jv = jax.block_until_ready(jvp(tuple(x), tuple(v)))
 one = jax.jvp(lambda *a: _constrained_lsq(*a, sp), tuple(a[7] for a in x), tuple(a[7] for a in v))[1]
 print(float(jnp.max(jnp.abs(jv[7] - one))))
@@ -173,7 +173,10 @@ print(float(jnp.max(jnp.abs(jv[7] - one))))
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    try:
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    except subprocess.TimeoutExpired:
+        pytest.fail("forward-mode AD of the least squares on 2100 stations hung (300 s)")
     assert proc.returncode == 0, proc.stderr
     assert float(proc.stdout.split()[-1]) < 1e-12
 
