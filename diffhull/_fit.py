@@ -141,13 +141,13 @@ def _lsq_jvp(primals, tangents):
     p, (g, factor, w, alpha, gamma) = _lsq_solve(a, points, d0, d1)
     n, inner = a.shape[-1], slice(2, a.shape[-1] - 2)
     res = a @ p - points
-    big_g = a.T @ res
+    gam1, gam2 = a[:, 1] @ res, a[:, n - 2] @ res  # the rows of Γ that dM acts on
     dm_z = _rows(alpha * dd0, jnp.zeros((n - 4, 2), p.dtype), -gamma * dd1)
     dp_fix = _ends(dq[0], dq[-1], n)
     dy = a.T @ (dq - da @ p) - da.T @ res - g @ (dp_fix + dm_z)
     x0 = jax.scipy.linalg.cho_solve(factor, dy[inner])
-    e1 = d0 @ dy[1] - dd0 @ big_g[1]
-    e2 = d1 @ dy[n - 2] - dd1 @ big_g[n - 2]
+    e1 = d0 @ dy[1] - dd0 @ gam1
+    e2 = d1 @ dy[n - 2] - dd1 @ gam2
     mdz, _, _ = _schur(g, d0, d1, x0, w, e1, e2)
     return p, dp_fix + dm_z + mdz
 
