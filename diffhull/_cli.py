@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import json
 import sys
+import threading
 import time
 
 import numpy as np
@@ -79,14 +80,42 @@ def _summary(hull, options, hydro) -> str:
     return "\n".join(out)
 
 
-def _design_cmd(args) -> int:
+def _compile_hydrostatics_beside(options) -> threading.Thread:
+    """Start compiling the surface hydrostatics for ``options``' surface shape in a
+    background thread, so that XLA compiles it on the second core while the design
+    compiles (it releases the GIL): the later `hydrostatics` call finds it compiled.
+    Best effort: any error here is left to that call."""
+    from ._hydrostatics import warm_up
+
+    def run():
+        try:
+            warm_up(options)
+        except Exception:  # noqa: BLE001 - the real call reports it
+            pass
+
+    thread = threading.Thread(target=run, name="diffhull-compile-hydrostatics", daemon=True)
+    thread.start()
+    return thread
+
+
+def _design_then(params, options):
+    """The design, with the hydrostatics compiled beside it."""
     from ._design import design
+
+    thread = _compile_hydrostatics_beside(options)
+    try:
+        return design(params, options)
+    finally:
+        thread.join()
+
+
+def _design_cmd(args) -> int:
     from ._hydrostatics import hydrostatics
     from ._output import write_outputs
 
     params, options, title = _inputs(args)
     t0 = time.perf_counter()
-    hull = design(params, options)
+    hull = _design_then(params, options)
     hydro = hydrostatics(hull)
     files = write_outputs(
         hull, options, args.out, hydro=hydro, title=title, both_sides=not args.one_side,
@@ -104,11 +133,10 @@ def _design_cmd(args) -> int:
 
 
 def _hydro_cmd(args) -> int:
-    from ._design import design
     from ._hydrostatics import hydrostatics
 
     params, options, title = _inputs(args)
-    hull = design(params, options)
+    hull = _design_then(params, options)
     draughts = args.draught or [float(params.draught)]
     for d in draughts:
         if not np.isfinite(d) or d <= 0:

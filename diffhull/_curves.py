@@ -66,9 +66,9 @@ def param_at_x(
 ) -> Float[Array, "..."]:
     """Solve ``X(t) = x`` on a curve whose X(t) increases from X(0) to X(1).
 
-    Safeguarded Newton (a bisection step whenever Newton leaves the bracket) for a fixed
-    number of iterations, so it never hangs; then one Newton step from the converged,
-    gradient-stopped root, which gives the exact implicit-function derivative
+    Safeguarded Newton (a bisection step whenever Newton leaves the bracket) for a bounded
+    number of iterations (`bracketed_newton`), so it never hangs; then one Newton step from
+    the converged, gradient-stopped root, which gives the exact implicit-function derivative
     ``dt = -(∂X/∂θ dθ - dx) / X'(t)``.
     """
     cx = control_points[:, 0]

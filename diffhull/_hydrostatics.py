@@ -70,13 +70,14 @@ class Hydrostatics(eqx.Module):
 def _monotone_root(coeffs, knots, degree, target, iterations=50):
     """u in [0, 1] with Σ N_i(u) c_i = target for increasing c (clipped at the ends).
 
-    Safeguarded Newton for a fixed count, then one Newton step from the gradient-
+    Safeguarded Newton (`bracketed_newton`), then one Newton step from the gradient-
     stopped root for the implicit-function derivative."""
     cs = jax.lax.stop_gradient(coeffs)
     tg = jax.lax.stop_gradient(target)
+    ks = knots if isinstance(knots, np.ndarray) else jax.lax.stop_gradient(knots)
 
     def fun(u):
-        b0, b1 = basis_derivatives(knots, degree, u, 1)
+        b0, b1 = basis_derivatives(ks, degree, u, 1)
         return b0 @ cs - tg, b1 @ cs
 
     u0 = jnp.clip((tg - cs[0]) / (cs[-1] - cs[0]), 0.0, 1.0)
@@ -131,6 +132,23 @@ def hydrostatics(
     return _surface_hydrostatics(surface, jnp.asarray(draught, dtype=float), n_v, n_u, u_knots)
 
 
+def warm_up(options, n_v: int = 24, n_u: int = 8) -> None:
+    """Compile `hydrostatics` of a `Hull` designed with ``options`` (``n_v``, ``n_u`` as
+    there) without a hull: its surface's shapes and u knots follow from the options."""
+    from ._params import DesignOptions
+
+    if not isinstance(options, DesignOptions):
+        raise TypeError(f"options must be a DesignOptions, got {type(options).__name__}")
+    n_cu, n_cv, pu = options.n_ctrl, options.n_stations, options.fit_degree
+    pv = min(options.loft_degree, n_cv - 1)
+    ku = clamped_uniform_knots(n_cu, pu)
+    surface = BSplineSurface(
+        control_points=jnp.zeros((n_cu, n_cv, 3)), knots_u=jnp.asarray(ku),
+        knots_v=jnp.asarray(clamped_uniform_knots(n_cv, pv)), degree_u=pu, degree_v=pv,
+    )
+    _surface_hydrostatics.lower(surface, jnp.zeros(()), n_v, n_u, tuple(ku.tolist())).compile()
+
+
 def _fit_u_knots(surface: BSplineSurface) -> tuple[float, ...] | None:
     """A `Hull`'s u knots, which are the station fit's clamped uniform knots by
     construction, as a static tuple: the u basis then has constant knot reciprocals and
@@ -172,14 +190,19 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
         return jnp.einsum("j,ijk->ik", basis(kv, pv, v, dv), cp)  # (n_u, 3)
 
     def cut(v):
-        return _monotone_root(iso(v)[:, 2], ku, pu, d)
-
-    def waterline_point(v):
-        return basis(ku, pu, cut(v)) @ iso(v)
+        """The cut ``u*(v)``, the waterline point ``S(u*, v)`` and its tangent along the
+        cut, ``dS/dv = S_u·du*/dv + S_v`` with ``du*/dv = −z_v / z_u`` (zero where the
+        root is clipped to an end of the curve)."""
+        c, cv = iso(v), iso(v, 1)
+        us = _monotone_root(c[:, 2], ku, pu, d)
+        b0, b1 = basis_derivatives(ku, pu, us, 1)
+        p, p_u, p_v = b0 @ c, b1 @ c, b0 @ cv
+        inside = (d > c[0, 2]) & (d < c[-1, 2]) & (p_u[2] > 0)
+        du = jnp.where(inside, -p_v[2] / jnp.where(inside, p_u[2], 1.0), 0.0)
+        return c, cv, us, p, p_u * du + p_v
 
     def per_v(v):
-        c, cv = iso(v), iso(v, 1)
-        us = cut(v)
+        c, cv, us, p_w, jv = cut(v)
         hi = jnp.clip(us, ua, ub)  # (n_spans,)
         half = 0.5 * (hi - ua)
         u = (ua + half)[:, None] + half[:, None] * g[None]  # (n_spans, n_u)
@@ -193,10 +216,7 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
         mx = jnp.sum(w * x * ydn)
         mz = jnp.sum(w * z * ydn)
         wet = jnp.sum(w * jnp.sqrt(jnp.sum(nrm**2, -1) + 1e-300))
-        # waterline: the cut point and dx/dv along the cut
-        p_w, jv = jax.jvp(waterline_point, (v,), (jnp.ones_like(v),))
-        xw, yw = p_w[0], p_w[1]
-        dx = jv[0]
+        xw, yw, dx = p_w[0], p_w[1], jv[0]  # waterline: the cut point and dx/dv along the cut
         return jnp.stack([vol, mx, mz, wet, yw * dx, xw * yw * dx, xw**2 * yw * dx, yw**3 / 3 * dx])
 
     acc = jax.vmap(per_v)(vq) * vw[:, None]
@@ -208,23 +228,21 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     lcf = m_w / a_w
     i_t = 2 * it_w
     i_l = 2 * i_w - awp * lcf**2
-    x_aft, x_fore = waterline_point(jnp.array(0.0))[0], waterline_point(jnp.array(1.0))[0]
+    vs = jnp.linspace(0.0, 1.0, 201)
+    wl = jax.vmap(lambda v: cut(v)[3])(vs)  # waterline points, its ends included
+    x_aft, x_fore = wl[0, 0], wl[-1, 0]
     lwl = x_fore - x_aft
 
     # waterline breadth: the largest cut half-breadth, refined by Newton on dy/dv = 0
-    yw_of = lambda v: waterline_point(v)[1]  # noqa: E731
-    vs = jnp.linspace(0.0, 1.0, 201)
-    v0 = vs[jnp.argmax(jax.vmap(yw_of)(vs))]
-    dy, d2y = jax.grad(yw_of), jax.grad(jax.grad(yw_of))
-
     def refine(_, v):
-        h = d2y(v)
-        vn = v - dy(v) / jnp.where(h < 0, h, -1.0)
+        dy, h = jax.jvp(lambda v: cut(v)[4][1], (v,), (jnp.ones_like(v),))  # dy/dv, d²y/dv²
+        vn = v - dy / jnp.where(h < 0, h, -1.0)
         return jnp.clip(jnp.where(h < 0, vn, v), 0.0, 1.0)
 
     # dy/dv = 0 at v_b, so v_b's own derivative adds nothing to bwl's (envelope theorem)
-    v_b = jax.lax.stop_gradient(jax.lax.fori_loop(0, 8, refine, jax.lax.stop_gradient(v0)))
-    bwl = 2 * jnp.maximum(yw_of(v_b), jnp.max(jax.vmap(yw_of)(vs)))
+    v0 = jax.lax.stop_gradient(vs[jnp.argmax(wl[:, 1])])
+    v_b = jax.lax.stop_gradient(jax.lax.fori_loop(0, 8, refine, v0))
+    bwl = 2 * jnp.maximum(cut(v_b)[3][1], jnp.max(wl[:, 1]))
 
     # midship section: iso-v curve with keel point at x_aft + lwl/2
     xm = x_aft + 0.5 * lwl

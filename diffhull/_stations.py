@@ -59,7 +59,7 @@ def _cross(a, b):
 def _even_length_params(lin, head, q, n: int, iterations: int = 40):
     """s_j in [0, 1) with ℓ(s_j) = (j/n)·ℓ(1) for ℓ(s) = lin·s + head·s^q (increasing).
 
-    Bisection-safeguarded Newton for a fixed count, then one Newton step from the
+    Bisection-safeguarded Newton for a bounded count, then one Newton step from the
     gradient-stopped solution for exact implicit derivatives."""
     frac = jnp.linspace(0.0, 1.0, n + 1)[:-1]
     lin_, head_, q_ = (x[:, None] for x in (lin, head, q))

@@ -157,3 +157,32 @@ def test_hull_path_with_static_u_knots_equals_bare_surface(patrol_hull):
     assert _fit_u_knots(other.surface) is None
     a, b = dh.hydrostatics(other).as_dict(), dh.hydrostatics(other.surface, d).as_dict()
     assert a == b
+
+
+def test_warm_up_compiles_what_a_hull_of_the_options_needs():
+    """`warm_up(options)` (what the command line runs beside the design) leaves nothing for
+    `hydrostatics(hull)` to compile: its surface shapes and static u knots are those of a
+    hull designed with the options. Sizes used by no other test, so nothing else compiled
+    them first."""
+    from jax import monitoring
+
+    from diffhull._hydrostatics import warm_up
+
+    opts = dh.DesignOptions(n_stations=14, n_ctrl=8, fit_iterations=3)
+    warm_up(opts)
+    hull = dh.design(dh.presets.patrol_boat(), opts, throw=False)
+    compiles = []
+
+    def listen(event, duration, **kw):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiles.append(duration)
+
+    monitoring.register_event_duration_secs_listener(listen)
+    try:
+        h = dh.hydrostatics(hull)
+    finally:
+        monitoring.unregister_event_duration_listener(listen)
+    assert compiles == []
+    assert np.isfinite(float(h.displacement))
+    with pytest.raises(TypeError, match="DesignOptions"):
+        warm_up({"n_ctrl": 8})
