@@ -80,11 +80,17 @@ def _summary(hull, options, hydro) -> str:
     return "\n".join(out)
 
 
-def _compile_hydrostatics_beside(options) -> threading.Thread:
-    """Start compiling the surface hydrostatics for ``options``' surface shape in a
-    background thread, so that XLA compiles it on the second core while the design
-    compiles (it releases the GIL): the later `hydrostatics` call finds it compiled.
-    Best effort: any error here is left to that call."""
+WRITER_MODULES = ("matplotlib.figure", "mpl_toolkits.mplot3d", "trimesh", "OCP.STEPControl")
+"""What `write_outputs` imports (OpenCASCADE only with ``diffhull[cad]``)."""
+
+
+def _beside_the_design(options, modules=()) -> threading.Thread:
+    """Start, in a background thread, what the command needs after the design: compile the
+    surface hydrostatics for ``options``' surface shape, then import ``modules``. XLA
+    compiles with the GIL released, so this runs on the second core while the design
+    compiles; the later calls find the work done. Best effort: errors are left to them."""
+    import importlib
+
     from ._hydrostatics import warm_up
 
     def run():
@@ -92,17 +98,22 @@ def _compile_hydrostatics_beside(options) -> threading.Thread:
             warm_up(options)
         except Exception:  # noqa: BLE001 - the real call reports it
             pass
+        for name in modules:
+            try:
+                importlib.import_module(name)
+            except Exception:  # noqa: BLE001 - e.g. OpenCASCADE not installed
+                pass
 
-    thread = threading.Thread(target=run, name="diffhull-compile-hydrostatics", daemon=True)
+    thread = threading.Thread(target=run, name="diffhull-beside-the-design", daemon=True)
     thread.start()
     return thread
 
 
-def _design_then(params, options):
-    """The design, with the hydrostatics compiled beside it."""
+def _design_then(params, options, modules=()):
+    """The design, with `_beside_the_design` running beside it."""
     from ._design import design
 
-    thread = _compile_hydrostatics_beside(options)
+    thread = _beside_the_design(options, modules)
     try:
         return design(params, options)
     finally:
@@ -115,7 +126,7 @@ def _design_cmd(args) -> int:
 
     params, options, title = _inputs(args)
     t0 = time.perf_counter()
-    hull = _design_then(params, options)
+    hull = _design_then(params, options, WRITER_MODULES)
     hydro = hydrostatics(hull)
     files = write_outputs(
         hull, options, args.out, hydro=hydro, title=title, both_sides=not args.one_side,
