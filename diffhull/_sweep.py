@@ -85,7 +85,11 @@ def sweep(
       to a multiple of the number of devices; the last chunk is padded, so there is one
       compilation.
     - `devices`: default ``jax.devices()``; each chunk is sharded over them along the
-      design axis with `jax.sharding.NamedSharding`.
+      design axis with `jax.sharding.NamedSharding`. On a CPU split into several devices
+      (``--xla_force_host_platform_device_count``) XLA:CPU (jax 0.10.2) deadlocks when two
+      devices run the design at once with more than about 16 default-size designs each
+      (measured on 2 devices: 16 per device finish, 18 hang, even with
+      ``--xla_cpu_multi_thread_eigen=false``); keep one CPU device (its thread pool spans the cores).
     - `progress`: a `tqdm` progress bar when there is more than one chunk.
 
     Failed designs do not stop the sweep: their ``status`` says why and their numbers are NaN.
