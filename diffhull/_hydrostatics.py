@@ -67,6 +67,10 @@ class Hydrostatics(eqx.Module):
         return "\n".join(lines)
 
 
+N_V, N_U = 24, 8
+"""`hydrostatics`' default quadrature: nodes per v span and per u span."""
+
+
 def _monotone_root(coeffs, knots, degree, target, iterations=50):
     """u in [0, 1] with Σ N_i(u) c_i = target for increasing c (clipped at the ends).
 
@@ -98,7 +102,7 @@ def _span_rule(knots: Array, degree: int, n: int):
 
 
 def hydrostatics(
-    surface_or_hull, draught: Float[ArrayLike, ""] | None = None, *, n_v: int = 24, n_u: int = 8
+    surface_or_hull, draught: Float[ArrayLike, ""] | None = None, *, n_v: int = N_V, n_u: int = N_U
 ) -> Hydrostatics:
     """Hydrostatics of the surface below the waterplane z = ``draught``.
 
@@ -132,7 +136,7 @@ def hydrostatics(
     return _surface_hydrostatics(surface, jnp.asarray(draught, dtype=float), n_v, n_u, u_knots)
 
 
-def warm_up(options, n_v: int = 24, n_u: int = 8) -> None:
+def warm_up(options, n_v: int = N_V, n_u: int = N_U) -> None:
     """Compile `hydrostatics` of a `Hull` designed with ``options`` (``n_v``, ``n_u`` as
     there) without a hull: its surface's shapes and u knots follow from the options."""
     from ._params import DesignOptions
@@ -141,12 +145,11 @@ def warm_up(options, n_v: int = 24, n_u: int = 8) -> None:
         raise TypeError(f"options must be a DesignOptions, got {type(options).__name__}")
     n_cu, n_cv, pu = options.n_ctrl, options.n_stations, options.fit_degree
     pv = min(options.loft_degree, n_cv - 1)
-    ku = clamped_uniform_knots(n_cu, pu)
     surface = BSplineSurface(
-        control_points=jnp.zeros((n_cu, n_cv, 3)), knots_u=jnp.asarray(ku),
+        control_points=jnp.zeros((n_cu, n_cv, 3)), knots_u=jnp.asarray(clamped_uniform_knots(n_cu, pu)),
         knots_v=jnp.asarray(clamped_uniform_knots(n_cv, pv)), degree_u=pu, degree_v=pv,
     )
-    _surface_hydrostatics.lower(surface, jnp.zeros(()), n_v, n_u, tuple(ku.tolist())).compile()
+    _surface_hydrostatics.lower(surface, jnp.zeros(()), n_v, n_u, _fit_u_knots(surface)).compile()
 
 
 def _fit_u_knots(surface: BSplineSurface) -> tuple[float, ...] | None:
