@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
@@ -22,6 +24,13 @@ def _with_targets(p: HullParameters, y: Float[Array, " 4"]) -> HullParameters:
         awp=p.awp * y[2],
         lcf=p.lcf + p.lwl * y[3],
     )
+
+
+def _with_targets_on_host(p: HullParameters, y: np.ndarray) -> HullParameters:
+    """`_with_targets` in NumPy, for concrete parameters (no XLA program to compile)."""
+    f = {name: np.asarray(getattr(p, name), dtype=float) for name in CLOSED_FIELDS + ("lwl",)}
+    new = (f["displacement"] * y[0], f["lcb"] + f["lwl"] * y[1], f["awp"] * y[2], f["lcf"] + f["lwl"] * y[3])
+    return eqx.tree_at(lambda q: (q.displacement, q.lcb, q.awp, q.lcf), p, tuple(map(jnp.asarray, new)))
 
 
 def surface_deviation(p: HullParameters, measured) -> Float[Array, " 4"]:
@@ -54,3 +63,33 @@ def closed_curve_parameters(p: HullParameters, options: DesignOptions, design_fn
     solver = optx.FixedPointIteration(rtol=options.closure_rtol, atol=options.closure_rtol)
     sol = optx.fixed_point(step, solver, y0, args=p, max_steps=options.closure_max_steps, throw=False)
     return _with_targets(p, sol.value), sol.result == optx.RESULTS.successful
+
+
+def closed_curve_parameters_on_host(p: HullParameters, options: DesignOptions, design_fn):
+    """`closed_curve_parameters` for concrete parameters, iterated from Python.
+
+    The same steps and stopping rule as `optimistix.FixedPointIteration` inside
+    `optimistix.fixed_point`: ``y ← step(y)`` until ``max|Δy| / (atol + rtol·|y_new|) < 1``,
+    failing on a non-finite iterate or after ``closure_max_steps`` steps. Each step runs
+    the compiled ``design_fn`` and `hydrostatics` programs that the final hull and the
+    caller's own `hydrostatics` use, so an eager design with closure compiles one design
+    program instead of a larger one holding the design twice (inside the fixed point's
+    loop and after it); the results agree with the traced path to rounding (tested).
+    Not differentiable: traced parameters take `closed_curve_parameters`.
+    """
+    tol = options.closure_rtol
+    target = {name: float(getattr(p, name)) for name in CLOSED_FIELDS + ("lwl",)}
+    scale = np.array([target["displacement"], target["lwl"], target["awp"], target["lwl"]])
+    y = np.array([1.0, 0.0, 1.0, 0.0])
+    for _ in range(options.closure_max_steps):
+        measured = hydrostatics(design_fn(_with_targets_on_host(p, y), options), p.draught)
+        dev = np.array([float(getattr(measured, n)) - target[n] for n in CLOSED_FIELDS]) / scale
+        new_y = y - dev
+        error = np.max(np.abs(y - new_y) / (tol + tol * np.abs(new_y)))
+        finite = bool(np.all(np.isfinite(y)))
+        y = new_y
+        if not finite:
+            return _with_targets_on_host(p, y), False
+        if error < 1:
+            return _with_targets_on_host(p, y), True
+    return _with_targets_on_host(p, y), False

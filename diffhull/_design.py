@@ -81,7 +81,8 @@ def _stages(params: HullParameters, options: DesignOptions) -> Hull:
 
 
 _stages_jit = eqx.filter_jit(_stages)
-"""Nested in `_design` with closure: traced once for the closure's step and the final hull."""
+"""Nested in `_design` with closure: traced once for the closure's step and the final hull.
+Called on its own by `_design_on_host`."""
 
 
 def _design(params: HullParameters, options: DesignOptions) -> Hull:
@@ -90,11 +91,27 @@ def _design(params: HullParameters, options: DesignOptions) -> Hull:
     from ._closure import closed_curve_parameters
 
     curve, ok = closed_curve_parameters(params, options, _stages_jit)
-    hull = _stages_jit(curve, options)
+    return _closed(params, curve, ok, _stages_jit(curve, options))
+
+
+def _closed(params: HullParameters, curve: HullParameters, ok, hull: Hull) -> Hull:
+    """The hull of the closure's ``curve`` parameters, its targets ``params``."""
     status = jnp.where(
         (hull.status == STATUS.successful) & ~ok, STATUS.closure_failed, hull.status
     )
     return dataclasses.replace(hull, params=params, curve_params=curve, status=status)
+
+
+def _design_on_host(params: HullParameters, options: DesignOptions) -> Hull:
+    """`_design` for concrete parameters: with closure, its fixed point iterated from
+    Python (`closed_curve_parameters_on_host`), so that only `_stages_jit` and the
+    hydrostatics are compiled, not a program holding the design twice."""
+    if not options.closure:
+        return _design_jit(params, options)
+    from ._closure import closed_curve_parameters_on_host
+
+    curve, ok = closed_curve_parameters_on_host(params, options, _stages_jit)
+    return _closed(params, curve, np.bool_(ok), _stages_jit(curve, options))
 
 
 _design_jit = eqx.filter_jit(_design)
@@ -195,6 +212,12 @@ def design(
       With `throw=False` the `Hull` carries its `status` code instead.
 
     **Returns:** a `Hull`.
+
+    With ``options.closure``, called on concrete parameters the closure's fixed point is
+    iterated from Python over the compiled design and hydrostatics (one design program to
+    compile); traced (under `jax.jit`, `jax.vmap`, `jax.grad`) it is
+    `optimistix.fixed_point` with its implicit adjoint. Both take the same steps and
+    stopping rule and agree to rounding.
     """
     if options is None:
         options = DesignOptions()
@@ -214,7 +237,7 @@ def design(
         problems = _parameter_problems(params)
         if problems:
             raise ParameterError("invalid parameters:\n  " + "\n  ".join(map(str, problems)))
-    hull = _design_jit(params, options)
+    hull = _design_jit(params, options) if traced else _design_on_host(params, options)
     if not traced:
         _warn_conditioning(hull)
     if not throw:

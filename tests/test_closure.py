@@ -1,5 +1,6 @@
 import dataclasses
 
+import jax
 import numpy as np
 import pytest
 
@@ -38,3 +39,27 @@ def test_closure_on_randomised_designs():
         assert np.all(np.abs(dev) <= 1e-6)
         closed += 1
     assert closed >= 2
+
+
+SMALL = dh.DesignOptions(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6,
+                         fit_iterations=3, tolerance=1.0, closure=True)
+
+
+@pytest.mark.parametrize("case", ["converges", "too_few_steps", "nan_input"])
+def test_eager_closure_equals_the_traced_fixed_point(case):
+    """`design` called eagerly iterates the closure from Python (`_design_on_host`); under
+    jit it is optimistix's fixed point. Same steps, same stopping rule: same hull."""
+    p = dh.presets.sailing_ship()
+    opts = dataclasses.replace(SMALL, closure_max_steps=2 if case == "too_few_steps" else 20)
+    if case == "nan_input":
+        p = dataclasses.replace(p, awp=float("nan"))
+    eager = dh.design(p, opts, throw=False)
+    traced = jax.jit(lambda q: dh.design(q, opts, throw=False))(p)
+    expected = {"converges": dh.STATUS.successful, "too_few_steps": dh.STATUS.closure_failed,
+                "nan_input": dh.STATUS.invalid_input}[case]
+    assert int(eager.status) == int(traced.status) == expected
+    for a, b in zip(jax.tree_util.tree_leaves(eager), jax.tree_util.tree_leaves(traced)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-11, atol=1e-12)
+    if case == "converges":
+        dev = np.asarray(surface_deviation(p, dh.hydrostatics(eager)))
+        assert np.all(np.abs(dev) <= 1e-9)
