@@ -1,6 +1,6 @@
 """This working tree against a git revision, side by side in one process.
 
-    python benchmarks/compare_versions.py [--base HEAD] [--batch 100] [--rounds 3]
+    python benchmarks/compare_versions.py [--base HEAD] [--batch 100] [--rounds 3] [--only TEXT ...]
 
 The revision's ``diffhull/`` is extracted (``git archive``) into a temporary folder as the
 package ``diffhull_base`` (the package imports itself relatively), so both versions run in
@@ -9,7 +9,8 @@ Timed on the sailing ship, default options: the fit stage and the gradient of it
 points (batch of stations), a single design and a vmapped batch, hydrostatics forward, one
 reverse-mode gradient, the jacrev of 10 fields, and Michell's wave resistance of a design
 with its gradient. Prints the best time of each and the
-ratio base ÷ new, then the largest relative difference of the results.
+ratio base ÷ new, then the largest relative difference of the results. ``--only`` keeps the
+cases whose names contain one of the given texts (e.g. ``--only jacrev "design, one"``).
 """
 
 from __future__ import annotations
@@ -75,6 +76,7 @@ def main():
     ap.add_argument("--base", default="HEAD")
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--only", nargs="+", metavar="TEXT", help="only the cases whose names contain a TEXT")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="diffhull-base-"))
     try:
@@ -82,7 +84,9 @@ def main():
         sys.path.insert(0, str(tmp))
         sys.path.insert(0, str(ROOT))
         versions = {"base": importlib.import_module("diffhull_base"), "new": importlib.import_module("diffhull")}
-        cases = {tag: _cases(dh, args.batch) for tag, dh in versions.items()}
+        cases = {tag: {k: v for k, v in _cases(dh, args.batch).items()
+                       if not args.only or any(text in k for text in args.only)}
+                 for tag, dh in versions.items()}
         results = {tag: {k: jax.block_until_ready(f(*a)) for k, (f, a) in c.items()} for tag, c in cases.items()}
         times = {tag: {k: [] for k in c} for tag, c in cases.items()}
         for _ in range(args.rounds):

@@ -171,7 +171,7 @@ def _orthogonality(t, points, ctrl, spline: SpanPolynomials):
 def _foot_points(spline: SpanPolynomials, steps: int, t, points, ctrl):
     max_step = 0.5 / (ctrl.shape[0] - spline.degree)
 
-    def newton(_, t):
+    def newton(t):
         f, df = _orthogonality(t, points, ctrl, spline)
         step = jnp.where(df > 0, f / jnp.where(df > 0, df, 1.0), 0.0)
         # at most half a knot span at once, so a flat spot cannot scatter the foot points;
@@ -179,7 +179,8 @@ def _foot_points(spline: SpanPolynomials, steps: int, t, points, ctrl):
         step = max_step * jnp.tanh(step / max_step)
         return jnp.clip(t - step, 0.0, 1.0)
 
-    t = jax.lax.fori_loop(0, steps, newton, t)
+    for _ in range(steps):  # unrolled: XLA fuses the steps, elementwise in the samples, into one loop
+        t = newton(t)
     return t.at[0].set(0.0).at[-1].set(1.0)
 
 
