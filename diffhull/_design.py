@@ -80,9 +80,16 @@ def _stages(params: HullParameters, options: DesignOptions) -> Hull:
     return Hull(params, params, sac, wl, stations, fits, surface, v, status)
 
 
-_stages_jit = eqx.filter_jit(_stages)
-"""Nested in `_design` with closure: traced once for the closure's step and the final hull.
-Called on its own by `_design_on_host`."""
+_stages_compiled = eqx.filter_jit(_stages)
+_CLOSURE_DEFAULTS = {name: getattr(DesignOptions(), name) for name in ("closure", "closure_rtol", "closure_max_steps")}
+
+
+def _stages_jit(params: HullParameters, options: DesignOptions) -> Hull:
+    """`_stages`, jitted, with the closure's options (which it does not read) reset, so that
+    open and closed designs of the same sizes share one compiled program. Nested in
+    `_design` with closure: traced once for the closure's step and the final hull; called
+    on its own by `_design_on_host`."""
+    return _stages_compiled(params, dataclasses.replace(options, **_CLOSURE_DEFAULTS))
 
 
 def _design(params: HullParameters, options: DesignOptions) -> Hull:
@@ -103,11 +110,11 @@ def _closed(params: HullParameters, curve: HullParameters, ok, hull: Hull) -> Hu
 
 
 def _design_on_host(params: HullParameters, options: DesignOptions) -> Hull:
-    """`_design` for concrete parameters: with closure, its fixed point iterated from
-    Python (`closed_curve_parameters_on_host`), so that only `_stages_jit` and the
-    hydrostatics are compiled, not a program holding the design twice."""
+    """`_design` for concrete parameters: `_stages_jit`, and with closure its fixed point
+    iterated from Python (`closed_curve_parameters_on_host`), so that only `_stages_jit`
+    and the hydrostatics are compiled, not a program holding the design twice."""
     if not options.closure:
-        return _design_jit(params, options)
+        return _stages_jit(params, options)
     from ._closure import closed_curve_parameters_on_host
 
     curve, ok = closed_curve_parameters_on_host(params, options, _stages_jit)

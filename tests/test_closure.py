@@ -1,4 +1,5 @@
 import dataclasses
+import logging
 
 import jax
 import numpy as np
@@ -63,3 +64,18 @@ def test_eager_closure_equals_the_traced_fixed_point(case):
     if case == "converges":
         dev = np.asarray(surface_deviation(p, dh.hydrostatics(eager)))
         assert np.all(np.abs(dev) <= 1e-9)
+
+
+def test_open_and_closed_designs_share_one_compiled_design(caplog):
+    """`_stages` does not read the closure's options, so an eager closed design after an
+    open one of the same sizes compiles no second design program."""
+    p = dh.presets.sailing_ship()
+    opts = dataclasses.replace(SMALL, n_stations=8, closure_max_steps=20)  # sizes no other test compiles
+    dh.design(p, dataclasses.replace(opts, closure=False), throw=False)
+    caplog.set_level(logging.WARNING)
+    with jax.log_compiles():
+        hull = dh.design(p, opts, throw=False)
+    compiled = [r.getMessage() for r in caplog.records if "XLA compilation of" in r.getMessage()]
+    assert any("_surface_hydrostatics" in m for m in compiled)  # the log is captured
+    assert not any("_stages" in m for m in compiled), compiled
+    assert int(hull.status) == dh.STATUS.successful
