@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from types import SimpleNamespace
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -16,9 +17,10 @@ from ._params import DesignOptions, HullParameters
 CLOSED_FIELDS = ("displacement", "lcb", "awp", "lcf")
 
 
-def _with_targets(p: HullParameters, y: Float[Array, " 4"]) -> HullParameters:
-    return dataclasses.replace(
-        p,
+def _targets(p, y) -> dict:
+    """The corrected (Disp', LCB', AWP', LCF') of ``p`` for corrections ``y``; ``p`` may
+    hold arrays (traced) or floats (`_on_host`)."""
+    return dict(
         displacement=p.displacement * y[0],
         lcb=p.lcb + p.lwl * y[1],
         awp=p.awp * y[2],
@@ -26,23 +28,35 @@ def _with_targets(p: HullParameters, y: Float[Array, " 4"]) -> HullParameters:
     )
 
 
-def _with_targets_on_host(p: HullParameters, y: np.ndarray) -> HullParameters:
-    """`_with_targets` in NumPy, for concrete parameters (no XLA program to compile)."""
-    f = {name: np.asarray(getattr(p, name), dtype=float) for name in CLOSED_FIELDS + ("lwl",)}
-    new = (f["displacement"] * y[0], f["lcb"] + f["lwl"] * y[1], f["awp"] * y[2], f["lcf"] + f["lwl"] * y[3])
-    return eqx.tree_at(lambda q: (q.displacement, q.lcb, q.awp, q.lcf), p, tuple(map(jnp.asarray, new)))
+def _deviations(p, measured) -> tuple:
+    """(V − Disp)/Disp, (LCB_s − LCB)/LWL, (AWP_s − AWP)/AWP, (LCF_s − LCF)/LWL, as for `_targets`."""
+    return (
+        (measured.displacement - p.displacement) / p.displacement,
+        (measured.lcb - p.lcb) / p.lwl,
+        (measured.awp - p.awp) / p.awp,
+        (measured.lcf - p.lcf) / p.lwl,
+    )
+
+
+def _with_targets(p: HullParameters, y: Float[Array, " 4"]) -> HullParameters:
+    return dataclasses.replace(p, **_targets(p, y))
+
+
+def _on_host(tree) -> SimpleNamespace:
+    """The closed fields and ``lwl`` of parameters or hydrostatics as Python floats."""
+    return SimpleNamespace(**{name: float(getattr(tree, name)) for name in CLOSED_FIELDS + ("lwl",)})
+
+
+def _with_targets_on_host(p: HullParameters, host: SimpleNamespace, y: np.ndarray) -> HullParameters:
+    """`_with_targets` in NumPy from ``host = _on_host(p)``, for concrete parameters (no XLA
+    program to compile)."""
+    new = _targets(host, y)
+    return eqx.tree_at(lambda q: tuple(getattr(q, n) for n in new), p, tuple(map(jnp.asarray, new.values())))
 
 
 def surface_deviation(p: HullParameters, measured) -> Float[Array, " 4"]:
     """(V − Disp)/Disp, (LCB_s − LCB)/LWL, (AWP_s − AWP)/AWP, (LCF_s − LCF)/LWL."""
-    return jnp.stack(
-        [
-            (measured.displacement - p.displacement) / p.displacement,
-            (measured.lcb - p.lcb) / p.lwl,
-            (measured.awp - p.awp) / p.awp,
-            (measured.lcf - p.lcf) / p.lwl,
-        ]
-    )
+    return jnp.stack(_deviations(p, measured))
 
 
 def closed_curve_parameters(p: HullParameters, options: DesignOptions, design_fn):
@@ -78,18 +92,15 @@ def closed_curve_parameters_on_host(p: HullParameters, options: DesignOptions, d
     Not differentiable: traced parameters take `closed_curve_parameters`.
     """
     tol = options.closure_rtol
-    target = {name: float(getattr(p, name)) for name in CLOSED_FIELDS + ("lwl",)}
-    scale = np.array([target["displacement"], target["lwl"], target["awp"], target["lwl"]])
-    y = np.array([1.0, 0.0, 1.0, 0.0])
+    target = _on_host(p)
+    y, ok = np.array([1.0, 0.0, 1.0, 0.0]), False
     for _ in range(options.closure_max_steps):
-        measured = hydrostatics(design_fn(_with_targets_on_host(p, y), options), p.draught)
-        dev = np.array([float(getattr(measured, n)) - target[n] for n in CLOSED_FIELDS]) / scale
-        new_y = y - dev
+        measured = hydrostatics(design_fn(_with_targets_on_host(p, target, y), options), p.draught)
+        new_y = y - np.array(_deviations(target, _on_host(measured)))
         error = np.max(np.abs(y - new_y) / (tol + tol * np.abs(new_y)))
         finite = bool(np.all(np.isfinite(y)))
         y = new_y
-        if not finite:
-            return _with_targets_on_host(p, y), False
-        if error < 1:
-            return _with_targets_on_host(p, y), True
-    return _with_targets_on_host(p, y), False
+        if not finite or error < 1:
+            ok = finite
+            break
+    return _with_targets_on_host(p, target, y), ok
