@@ -139,12 +139,13 @@ def hydrostatics(
 def warm_up(options, n_v: int = N_V, n_u: int = N_U) -> None:
     """Compile `hydrostatics` of a `Hull` designed with ``options`` (``n_v``, ``n_u`` as
     there) without a hull: its surface's shapes and u knots follow from the options."""
+    from ._loft import loft_degree
     from ._params import DesignOptions
 
     if not isinstance(options, DesignOptions):
         raise TypeError(f"options must be a DesignOptions, got {type(options).__name__}")
     n_cu, n_cv, pu = options.n_ctrl, options.n_stations, options.fit_degree
-    pv = min(options.loft_degree, n_cv - 1)
+    pv = loft_degree(options.loft_degree, n_cv)
     surface = BSplineSurface(
         control_points=jnp.zeros((n_cu, n_cv, 3)), knots_u=jnp.asarray(clamped_uniform_knots(n_cu, pu)),
         knots_v=jnp.asarray(clamped_uniform_knots(n_cv, pv)), degree_u=pu, degree_v=pv,

@@ -19,6 +19,11 @@ def loft_parameters(ctrl: Float[Array, "n_st n_ctrl 3"]) -> Float[Array, " n_st"
     return jnp.mean(c / c[-1], axis=-1)
 
 
+def loft_degree(degree_v: int, n_stations: int) -> int:
+    """The surface's degree in v: ``degree_v``, lowered to ``n_stations − 1`` if needed."""
+    return min(degree_v, n_stations - 1)
+
+
 def loft(fits: StationFits, degree_v: int = 3) -> tuple[BSplineSurface, Float[Array, " n_st"]]:
     """Skin the fitted stations into one surface interpolating each at its ``v_d``.
 
@@ -27,7 +32,7 @@ def loft(fits: StationFits, degree_v: int = 3) -> tuple[BSplineSurface, Float[Ar
     """
     ctrl = fits.control_points
     n_st = ctrl.shape[0]
-    degree_v = min(degree_v, n_st - 1)
+    degree_v = loft_degree(degree_v, n_st)
     v = loft_parameters(ctrl)
     knots_v = averaged_knots(v, degree_v)
     mat = basis(knots_v, degree_v, v)  # (n_st, n_st)
