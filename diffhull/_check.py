@@ -5,11 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import jax
 import numpy as np
 
 from ._errors import STATUS
-from ._params import PROFILE_FIELDS, SCALAR_FIELDS, DesignOptions, HullParameters
+from ._params import PROFILE_FIELDS, SCALAR_FIELDS, DesignOptions, HullParameters, _hermite
 
 _GRID = np.linspace(0.0, 1.0, 1001)  # ξ = x/LWL where profiles are checked between their nodes
 
@@ -39,9 +38,11 @@ def _f(x) -> float:
     return float(np.asarray(x))
 
 
-@jax.jit
 def _profiles_on_grid(profiles):
-    return {name: prof(_GRID) for name, prof in zip(PROFILE_FIELDS, profiles)}
+    """Every profile on `_GRID`, evaluated by NumPy: `Profile`'s own interpolant
+    (`_params._hermite`) without a JAX program to compile (0.3–0.4 s of a first design)."""
+    return {name: _hermite(np, np.asarray(prof.x), np.asarray(prof.value), _GRID, 0)
+            for name, prof in zip(PROFILE_FIELDS, profiles)}
 
 
 def _parameter_problems(p: HullParameters) -> list[Problem]:
@@ -97,7 +98,7 @@ def _parameter_problems(p: HullParameters) -> list[Problem]:
         return out  # profiles cannot be evaluated reliably
 
     T = _f(p.draught)
-    grid = {name: np.asarray(v) for name, v in _profiles_on_grid([getattr(p, n) for n in PROFILE_FIELDS]).items()}
+    grid = _profiles_on_grid([getattr(p, n) for n in PROFILE_FIELDS])
     zk, beta = grid["centreline"], grid["deadrise_angle"]
     yd, zd, delta = grid["deckline_halfbreadth"], grid["deckline_height"], grid["deck_angle"]
 

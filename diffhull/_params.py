@@ -38,47 +38,57 @@ class Profile(eqx.Module):
             )
 
     def slopes(self) -> Float[Array, " n"]:
-        x, y = self.x, self.value
-        n = x.shape[-1]
-        if n == 1:
-            return jnp.zeros_like(y)
-        h = jnp.diff(x)
-        d = jnp.diff(y) / h
-        if n == 2:
-            return jnp.stack([d[0], d[0]])
-        h0, h1, d0, d1 = h[:-1], h[1:], d[:-1], d[1:]
-        inner = (h1 * d0 + h0 * d1) / (h0 + h1)
-        first = ((2 * h[0] + h[1]) * d[0] - h[0] * d[1]) / (h[0] + h[1])
-        last = ((2 * h[-1] + h[-2]) * d[-1] - h[-1] * d[-2]) / (h[-1] + h[-2])
-        return jnp.concatenate([first[None], inner, last[None]])
+        return _slopes(jnp, self.x, self.value)
 
     def __call__(self, x: Float[ArrayLike, "..."], deriv: int = 0) -> Float[Array, "..."]:
         """Value (``deriv=0``) or slope (``deriv=1``) at ``x``."""
-        xs, ys = self.x, self.value
-        x = jnp.asarray(x, dtype=float)
-        n = xs.shape[-1]
-        if n == 1:
-            return jnp.broadcast_to(ys[0], x.shape) * (1.0 if deriv == 0 else 0.0)
-        ms = self.slopes()
-        xc = jnp.clip(x, xs[0], xs[-1])
-        i = jnp.clip(jnp.searchsorted(xs, xc, side="right", method="compare_all") - 1, 0, n - 2)
-        h = xs[i + 1] - xs[i]
-        s = (xc - xs[i]) / h
-        y0, y1, m0, m1 = ys[i], ys[i + 1], ms[i] * h, ms[i + 1] * h
-        if deriv == 0:
-            h00 = 2 * s**3 - 3 * s**2 + 1
-            h10 = s**3 - 2 * s**2 + s
-            h01 = -2 * s**3 + 3 * s**2
-            h11 = s**3 - s**2
-            return h00 * y0 + h10 * m0 + h01 * y1 + h11 * m1
-        if deriv == 1:
-            g00 = 6 * s**2 - 6 * s
-            g10 = 3 * s**2 - 4 * s + 1
-            g01 = -6 * s**2 + 6 * s
-            g11 = 3 * s**2 - 2 * s
-            inside = (x >= xs[0]) & (x <= xs[-1])
-            return jnp.where(inside, (g00 * y0 + g10 * m0 + g01 * y1 + g11 * m1) / h, 0.0)
-        raise ValueError(f"deriv must be 0 or 1, got {deriv}")
+        return _hermite(jnp, self.x, self.value, jnp.asarray(x, dtype=float), deriv)
+
+
+def _slopes(xp, x, y):
+    """Node slopes of `Profile` (parabolas through each node and its neighbours), in the
+    array namespace ``xp`` (``jax.numpy``, or ``numpy`` for the eager checks)."""
+    n = x.shape[-1]
+    if n == 1:
+        return xp.zeros_like(y)
+    h = xp.diff(x)
+    d = xp.diff(y) / h
+    if n == 2:
+        return xp.stack([d[0], d[0]])
+    h0, h1, d0, d1 = h[:-1], h[1:], d[:-1], d[1:]
+    inner = (h1 * d0 + h0 * d1) / (h0 + h1)
+    first = ((2 * h[0] + h[1]) * d[0] - h[0] * d[1]) / (h[0] + h[1])
+    last = ((2 * h[-1] + h[-2]) * d[-1] - h[-1] * d[-2]) / (h[-1] + h[-2])
+    return xp.concatenate([first[None], inner, last[None]])
+
+
+def _hermite(xp, xs, ys, x, deriv: int):
+    """`Profile.__call__` in the array namespace ``xp``: the cubic Hermite interpolant of
+    ``(xs, ys)`` with `_slopes`, held constant outside ``[xs[0], xs[-1]]``."""
+    n = xs.shape[-1]
+    if n == 1:
+        return xp.broadcast_to(ys[0], x.shape) * (1.0 if deriv == 0 else 0.0)
+    ms = _slopes(xp, xs, ys)
+    xc = xp.clip(x, xs[0], xs[-1])
+    method = {"method": "compare_all"} if xp is jnp else {}
+    i = xp.clip(xp.searchsorted(xs, xc, side="right", **method) - 1, 0, n - 2)
+    h = xs[i + 1] - xs[i]
+    s = (xc - xs[i]) / h
+    y0, y1, m0, m1 = ys[i], ys[i + 1], ms[i] * h, ms[i + 1] * h
+    if deriv == 0:
+        h00 = 2 * s**3 - 3 * s**2 + 1
+        h10 = s**3 - 2 * s**2 + s
+        h01 = -2 * s**3 + 3 * s**2
+        h11 = s**3 - s**2
+        return h00 * y0 + h10 * m0 + h01 * y1 + h11 * m1
+    if deriv == 1:
+        g00 = 6 * s**2 - 6 * s
+        g10 = 3 * s**2 - 4 * s + 1
+        g01 = -6 * s**2 + 6 * s
+        g11 = 3 * s**2 - 2 * s
+        inside = (x >= xs[0]) & (x <= xs[-1])
+        return xp.where(inside, (g00 * y0 + g10 * m0 + g01 * y1 + g11 * m1) / h, 0.0)
+    raise ValueError(f"deriv must be 0 or 1, got {deriv}")
 
 
 class HullParameters(eqx.Module):

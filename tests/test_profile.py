@@ -1,5 +1,6 @@
 import jax
 import numpy as np
+import pytest
 
 import diffhull as dh
 
@@ -29,3 +30,19 @@ def test_profile_gradient_in_values_matches_fd():
     h = 1e-6
     fd = [(float(dh.Profile(x, v + h * e)(1.7)) - float(dh.Profile(x, v - h * e)(1.7))) / (2 * h) for e in np.eye(3)]
     np.testing.assert_allclose(g, fd, rtol=1e-7)
+
+
+@pytest.mark.parametrize("nodes", [[0.4], [0.0, 1.0], [0.0, 0.2, 0.7, 1.0], [0.1, 0.3, 0.35, 0.6, 0.9]])
+def test_numpy_evaluation_of_the_checks_equals_the_profile(nodes):
+    """The eager checks evaluate profiles with NumPy (no JAX program to compile): the same
+    interpolant as `Profile.__call__`, inside and outside the nodes, values and slopes."""
+    from diffhull._params import _hermite
+
+    x = np.asarray(nodes)
+    v = np.cos(7 * x) + x**3
+    prof = dh.Profile(x, v)
+    grid = np.linspace(-0.3, 1.3, 401)
+    for deriv in (0, 1):
+        got = _hermite(np, x, v, grid, deriv)
+        assert isinstance(got, np.ndarray)
+        np.testing.assert_allclose(got, np.asarray(prof(grid, deriv)), rtol=1e-14, atol=1e-14)
