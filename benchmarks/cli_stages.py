@@ -1,9 +1,13 @@
 """What a `diffhull design` process spends its time on, stage by stage, in one fresh process.
 
-    python benchmarks/cli_stages.py [--repo PATH] [--no-closure]
+    python benchmarks/cli_stages.py [--repo PATH] [--no-closure] [--sequential]
 
 The command line's work done step by step (patrol boat, closure on unless told otherwise):
-imports, design, hydrostatics, then each file of `write_outputs`. Uses the same persistent
+imports, design, hydrostatics, then each file of `write_outputs`. The design runs as the
+command line runs it, with the hydrostatics' compilation and the writers' imports in a
+background thread beside it (`_cli._design_then`), so the later steps find that work done
+and the total is the command's own; ``--sequential`` (or a ``--repo`` without
+`_design_then`) runs every step after the one before instead. Uses the same persistent
 compilation cache as the command line (``DIFFHULL_CACHE_DIR``); run it twice to see the
 warm-cache times. ``--repo`` imports diffhull from another checkout (for comparisons).
 """
@@ -20,6 +24,7 @@ from pathlib import Path  # noqa: E402
 ap = argparse.ArgumentParser()
 ap.add_argument("--repo", default=str(Path(__file__).resolve().parents[1]))
 ap.add_argument("--no-closure", action="store_true")
+ap.add_argument("--sequential", action="store_true", help="no background thread beside the design")
 args = ap.parse_args()
 sys.path.insert(0, args.repo)
 
@@ -42,7 +47,10 @@ def timed(name, fn):
 
 
 opts = dh.DesignOptions(closure=not args.no_closure)
-hull = timed("design", lambda: dh.design(dh.presets.patrol_boat(), opts))
+if args.sequential or not hasattr(_cli, "_design_then"):
+    hull = timed("design", lambda: dh.design(dh.presets.patrol_boat(), opts))
+else:
+    hull = timed("design (+ beside it)", lambda: _cli._design_then(dh.presets.patrol_boat(), opts, _cli.WRITER_MODULES))
 hydro = timed("hydrostatics", lambda: dh.hydrostatics(hull))
 out = Path(tempfile.mkdtemp(prefix="diffhull-cli-stages-"))
 timed("hull.igs", lambda: _iges.write_iges(hull.surface, out / "hull.igs", both_sides=True, labels=["HULL"]))
