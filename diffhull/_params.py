@@ -45,7 +45,7 @@ class Profile(eqx.Module):
         return _hermite(jnp, self.x, self.value, jnp.asarray(x, dtype=float), deriv)
 
 
-def _slopes(xp, x, y):
+def _slopes(xp, x: Float[ArrayLike, " n"], y: Float[ArrayLike, " n"]) -> Float[ArrayLike, " n"]:
     """Node slopes of `Profile` (parabolas through each node and its neighbours), in the
     array namespace ``xp`` (``jax.numpy``, or ``numpy`` for the eager checks)."""
     n = x.shape[-1]
@@ -62,7 +62,9 @@ def _slopes(xp, x, y):
     return xp.concatenate([first[None], inner, last[None]])
 
 
-def _hermite(xp, xs, ys, x, deriv: int):
+def _hermite(
+    xp, xs: Float[ArrayLike, " n"], ys: Float[ArrayLike, " n"], x: Float[ArrayLike, "..."], deriv: int
+) -> Float[ArrayLike, "..."]:
     """`Profile.__call__` in the array namespace ``xp``: the cubic Hermite interpolant of
     ``(xs, ys)`` with `_slopes`, held constant outside ``[xs[0], xs[-1]]``."""
     n = xs.shape[-1]
