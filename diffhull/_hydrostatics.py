@@ -71,6 +71,12 @@ N_V, N_U = 24, 8
 """`hydrostatics`' default quadrature: nodes per v span and per u span."""
 
 
+def _inside(coeffs, target):
+    """Whether ``target`` lies strictly between the end values of increasing ``coeffs``:
+    where `_monotone_root` is a root, not an end it was clipped to."""
+    return (target > coeffs[0]) & (target < coeffs[-1])
+
+
 def _monotone_root(coeffs, knots, degree, target, iterations=50):
     """u in [0, 1] with Σ N_i(u) c_i = target for increasing c (clipped at the ends).
 
@@ -86,7 +92,7 @@ def _monotone_root(coeffs, knots, degree, target, iterations=50):
 
     u0 = jnp.clip((tg - cs[0]) / (cs[-1] - cs[0]), 0.0, 1.0)
     u = bracketed_newton(fun, u0, iterations)
-    inside = (target > coeffs[0]) & (target < coeffs[-1])
+    inside = _inside(coeffs, target)
     d = basis(knots, degree, u, 1) @ coeffs
     step = (basis(knots, degree, u) @ coeffs - target) / jnp.where(inside & (d > 0), d, 1.0)
     return jnp.where(inside, u - step, u)
@@ -201,7 +207,7 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
         us = _monotone_root(c[:, 2], ku, pu, d)
         b0, b1 = basis_derivatives(ku, pu, us, 1)
         p, p_u, p_v = b0 @ c, b1 @ c, b0 @ cv
-        inside = (d > c[0, 2]) & (d < c[-1, 2]) & (p_u[2] > 0)
+        inside = _inside(c[:, 2], d) & (p_u[2] > 0)
         du = jnp.where(inside, -p_v[2] / jnp.where(inside, p_u[2], 1.0), 0.0)
         return c, cv, us, p, p_u * du + p_v
 
