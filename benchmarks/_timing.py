@@ -1,10 +1,11 @@
-"""Shared timing helper of the benchmark scripts."""
+"""Shared helpers of the benchmark scripts: timing and batches."""
 
 from __future__ import annotations
 
 import time
 
 import jax
+import jax.numpy as jnp
 
 
 def best(fn, repeat: int = 5) -> float:
@@ -15,3 +16,9 @@ def best(fn, repeat: int = 5) -> float:
         jax.block_until_ready(fn())
         out.append(time.perf_counter() - t)
     return min(out)
+
+
+def copies(tree, n: int):
+    """``n`` copies of the pytree ``tree`` stacked on a new leading axis (a batch for
+    `jax.vmap`)."""
+    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), tree)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-from _timing import best
+from _timing import best, copies
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = ("displacement", "lcb", "awp", "lcf", "vcb", "kmt", "wetted_area", "cb", "cp", "cm")
@@ -42,8 +42,8 @@ def _cases(dh, batch_size: int):
     design_fn = importlib.import_module(dh.__name__ + "._design")._design
     bs = importlib.import_module(dh.__name__ + "._bspline")
     p, o = dh.presets.sailing_ship(), dh.DesignOptions()
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch_size,) + jnp.shape(x)), p)
-    st = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch_size,) + jnp.shape(x)), dh.design(p, o).stations)
+    batch = copies(p, batch_size)
+    st = copies(dh.design(p, o).stations, batch_size)
     span = bs.SpanPolynomials(bs.clamped_uniform_knots(o.n_ctrl, o.fit_degree), o.fit_degree)
 
     def fit(q, a, b, s):

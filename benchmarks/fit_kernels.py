@@ -25,7 +25,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from _timing import best
+from _timing import best, copies
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -121,7 +121,7 @@ def main():
     ap.add_argument("--preset", default="sailing_ship")
     args = ap.parse_args()
     p, o = getattr(dh.presets, args.preset)(), dh.DesignOptions()
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (args.batch,) + jnp.shape(x)), p)
+    batch = copies(p, args.batch)
     sac = jax.vmap(lambda q: solve_sac(q, o))(batch)
     wl = jax.vmap(lambda q: solve_waterline(q, o))(batch)
     st = jax.vmap(lambda q, s, w: build_stations(q, s, w, o))(batch, sac, wl)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-from _timing import best
+from _timing import best, copies
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -55,7 +55,7 @@ def main():
     a = jnp.ones((2000, 2000))
     matmul = jax.jit(lambda a: a @ a)
     matmul(a).block_until_ready()
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (args.batch,) + jnp.shape(x)), p)
+    batch = copies(p, args.batch)
     designs = jax.jit(jax.vmap(design_with(o.fit_iterations)))
     designs(batch).block_until_ready()
     t_mm, t_b = [], []

@@ -12,7 +12,7 @@ import argparse
 import time
 
 import jax
-from _timing import best
+from _timing import best, copies
 
 import diffhull as dh
 from diffhull._fit import fit_stations
@@ -30,7 +30,7 @@ def main():
     p = getattr(dh.presets, args.preset)()
     o = dh.DesignOptions()
     n = args.batch
-    batch = jax.tree_util.tree_map(lambda x: jax.numpy.broadcast_to(x, (n,) + jax.numpy.shape(x)), p)
+    batch = copies(p, n)
 
     stages = {
         "sac": lambda q: solve_sac(q, o),

@@ -32,6 +32,7 @@ from pathlib import Path  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _timing import copies  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -56,7 +57,7 @@ def _median(fn, repeat):
 
 def _batch(p, n):
     """``n`` copies of ``p`` with LCB spread by ±0.1 % (so the designs differ)."""
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), p)
+    batch = copies(p, n)
     lcb = float(p.lcb) * jnp.linspace(0.999, 1.001, n)
     return dataclasses.replace(batch, lcb=lcb)
 
