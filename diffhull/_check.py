@@ -38,11 +38,11 @@ def _f(x) -> float:
     return float(np.asarray(x))
 
 
-def _profiles_on_grid(profiles):
-    """Every profile on `_GRID`, evaluated by NumPy: `Profile`'s own interpolant
+def _profiles_on_grid(p: HullParameters) -> dict[str, np.ndarray]:
+    """Every profile of ``p`` on `_GRID`, evaluated by NumPy: `Profile`'s own interpolant
     (`_params._hermite`) without a JAX program to compile (0.3–0.4 s of a first design)."""
-    return {name: _hermite(np, np.asarray(prof.x), np.asarray(prof.value), _GRID, 0)
-            for name, prof in zip(PROFILE_FIELDS, profiles)}
+    return {name: _hermite(np, np.asarray(getattr(p, name).x), np.asarray(getattr(p, name).value), _GRID, 0)
+            for name in PROFILE_FIELDS}
 
 
 def _parameter_problems(p: HullParameters) -> list[Problem]:
@@ -98,7 +98,7 @@ def _parameter_problems(p: HullParameters) -> list[Problem]:
         return out  # profiles cannot be evaluated reliably
 
     T = _f(p.draught)
-    grid = _profiles_on_grid([getattr(p, n) for n in PROFILE_FIELDS])
+    grid = _profiles_on_grid(p)
     zk, beta = grid["centreline"], grid["deadrise_angle"]
     yd, zd, delta = grid["deckline_halfbreadth"], grid["deckline_height"], grid["deck_angle"]
 
