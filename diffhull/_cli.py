@@ -175,11 +175,12 @@ def _params_cmd(args) -> int:
     return 0
 
 
-def _compilation_cache() -> None:
+def _compilation_cache() -> str | None:
     """JAX's persistent compilation cache, so that a second `diffhull` process reuses the
     first one's XLA compilations: ``$DIFFHULL_CACHE_DIR``, else
     ``$XDG_CACHE_HOME/diffhull/jax`` (``~/.cache/diffhull/jax``); ``DIFFHULL_CACHE_DIR=off``
-    turns it off."""
+    turns it off. One already set in JAX's configuration is kept. Returns the folder in
+    use, or None."""
     import os
 
     import jax
@@ -188,12 +189,20 @@ def _compilation_cache() -> None:
     if path is None:
         root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         path = os.path.join(root, "diffhull", "jax")
-    if path.lower() == "off" or jax.config.jax_compilation_cache_dir:
-        return
+    if path.lower() == "off":
+        return None
+    if jax.config.jax_compilation_cache_dir:
+        return jax.config.jax_compilation_cache_dir
     jax.config.update("jax_compilation_cache_dir", path)
     # every compilation: at JAX's default 1 s threshold some 160 small ones (exports,
     # closure pieces) were recompiled by each process, about 9 s of a warm run
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    return path
+
+
+PROGRAMS = "diffhull-programs"
+"""The folder, inside the compilation cache's, of the exported design and hydrostatics
+programs (`_programs`): a repeated command deserialises them instead of tracing."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -240,11 +249,17 @@ def main(argv: list[str] | None = None) -> int:
     pp.set_defaults(func=_params_cmd)
 
     args = parser.parse_args(argv)
+    import contextlib
+    import os
+
+    from . import _programs
     from ._errors import DesignError, ParameterError
 
-    _compilation_cache()
+    cache = _compilation_cache()
+    programs = _programs.enabled(os.path.join(cache, PROGRAMS)) if cache else contextlib.nullcontext()
     try:
-        return args.func(args)
+        with programs:
+            return args.func(args)
     except ParameterError as err:
         _err(str(err))
         return 2

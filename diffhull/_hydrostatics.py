@@ -139,12 +139,16 @@ def hydrostatics(
     """
     surface, draught = surface_and_draught(surface_or_hull, draught, "hydrostatics")
     u_knots = _fit_u_knots(surface) if surface is not surface_or_hull else None
-    return _surface_hydrostatics(surface, jnp.asarray(draught, dtype=float), n_v, n_u, u_knots)
+    from ._programs import run
+
+    d = jnp.asarray(draught, dtype=float)
+    return run("hydrostatics", _surface_hydrostatics, surface, d, n_v, n_u, u_knots)
 
 
 def warm_up(options, n_v: int = N_V, n_u: int = N_U) -> None:
     """Compile `hydrostatics` of a `Hull` designed with ``options`` (``n_v``, ``n_u`` as
-    there) without a hull: its surface's shapes and u knots follow from the options."""
+    there) without a hull: its surface's shapes and u knots follow from the options.
+    Inside `_programs.enabled`, the exported program that `hydrostatics` will call."""
     from ._loft import loft_degree
     from ._params import DesignOptions
 
@@ -156,7 +160,11 @@ def warm_up(options, n_v: int = N_V, n_u: int = N_U) -> None:
         control_points=jnp.zeros((n_cu, n_cv, 3)), knots_u=jnp.asarray(clamped_uniform_knots(n_cu, pu)),
         knots_v=jnp.asarray(clamped_uniform_knots(n_cv, pv)), degree_u=pu, degree_v=pv,
     )
-    _surface_hydrostatics.lower(surface, jnp.zeros(()), n_v, n_u, _fit_u_knots(surface)).compile()
+    from ._programs import prepare
+
+    args = (surface, jnp.zeros(()), n_v, n_u, _fit_u_knots(surface))
+    if not prepare("hydrostatics", _surface_hydrostatics, *args):
+        _surface_hydrostatics.lower(*args).compile()
 
 
 def _fit_u_knots(surface: BSplineSurface) -> tuple[float, ...] | None:

@@ -169,3 +169,165 @@ def test_cli_uses_a_persistent_compilation_cache(tmp_path, monkeypatch):
         assert jax.config.jax_compilation_cache_dir == str(tmp_path / "cache")
     finally:
         jax.config.update("jax_compilation_cache_dir", before)
+
+
+# --- exported programs (diffhull._programs): a repeated command deserialises instead of tracing
+
+
+def _scaled(x, options):
+    return {"y": x["a"] * options[0] + x["b"], "n": x["a"].sum() * options[1]}
+
+
+@pytest.fixture
+def programs(tmp_path, monkeypatch):
+    """An empty exported-program folder and an empty in-process table, and a count of
+    how often `_programs` traced and exported."""
+    from diffhull import _programs
+
+    monkeypatch.setattr(_programs, "_COMPILED", {})
+    calls = {"export": 0}
+    export = _programs._export
+
+    def counted(*args):
+        calls["export"] += 1
+        return export(*args)
+
+    monkeypatch.setattr(_programs, "_export", counted)
+    folder = tmp_path / "programs"
+    with _programs.enabled(folder):
+        yield folder, calls
+
+
+def _small_call():
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from diffhull import _programs
+
+    x = {"a": jnp.arange(3.0), "b": jnp.asarray(0.5)}
+    return _programs.run("scaled", eqx.filter_jit(_scaled), x, (2.0, 3))
+
+
+def _fresh_process(monkeypatch):
+    """Forget the programs compiled in this process, as a new process would."""
+    from diffhull import _programs
+
+    monkeypatch.setattr(_programs, "_COMPILED", {})
+
+
+def test_exported_program_is_written_then_loaded_without_tracing(programs, monkeypatch):
+    folder, calls = programs
+    want = _scaled({"a": np.arange(3.0), "b": 0.5}, (2.0, 3))
+    got = _small_call()
+    assert calls["export"] == 1 and len(list(folder.glob("scaled-*.jaxexport"))) == 1
+    _fresh_process(monkeypatch)
+    again = _small_call()
+    assert calls["export"] == 1  # deserialised, not traced
+    for out in (got, again):
+        np.testing.assert_array_equal(out["y"], want["y"])
+        assert float(out["n"]) == float(want["n"])
+
+
+@pytest.mark.parametrize("damage", ["truncated", "flipped", "garbage", "empty", "other entry"])
+def test_damaged_or_stale_entry_is_traced_again_silently(programs, monkeypatch, damage):
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from diffhull import _programs
+
+    folder, calls = programs
+    good = _small_call()
+    (path,) = folder.glob("scaled-*.jaxexport")
+    blob = path.read_bytes()
+    if damage == "truncated":
+        path.write_bytes(blob[: len(blob) // 2])
+    elif damage == "flipped":
+        path.write_bytes(blob[:-100] + bytes([blob[-100] ^ 0xFF]) + blob[-99:])
+    elif damage == "garbage":
+        path.write_bytes(b"\x00\xff" * 1000)
+    elif damage == "empty":
+        path.write_bytes(b"")
+    else:  # a whole, valid entry exported for other static options, under this name
+        _programs.run("scaled", eqx.filter_jit(_scaled), {"a": jnp.arange(3.0), "b": jnp.asarray(0.5)}, (5.0, 3))
+        other = [p for p in folder.glob("scaled-*.jaxexport") if p != path]
+        path.write_bytes(other[0].read_bytes())
+    _fresh_process(monkeypatch)
+    exports = calls["export"]
+    out = _small_call()
+    assert calls["export"] == exports + 1  # traced again
+    np.testing.assert_array_equal(out["y"], good["y"])
+    _fresh_process(monkeypatch)
+    _small_call()
+    assert calls["export"] == exports + 1  # and the entry rewritten whole: loaded now
+
+
+def test_traced_arguments_and_no_folder_take_the_plain_jit(programs):
+    import equinox as eqx
+
+    from diffhull import _programs
+
+    folder, calls = programs
+    f = eqx.filter_jit(_scaled)
+    traced = jax.jit(lambda a: _programs.run("scaled", f, {"a": a, "b": a[0]}, (2.0, 3))["y"])(np.arange(3.0))
+    np.testing.assert_array_equal(traced, np.arange(3.0) * 2.0)
+    assert calls["export"] == 0 and not folder.exists()
+    with _programs.enabled(folder):
+        pass
+    assert _programs._FOLDER == folder  # the outer block's folder is restored
+
+
+def _differ(run, other):
+    """The files (and "stdout") in which two `design` runs differ."""
+    (files, out), (other_files, other_out) = run, other
+    names = sorted(set(files) | set(other_files))
+    return [n for n in names if files.get(n) != other_files.get(n)] + (["stdout"] if out != other_out else [])
+
+
+def test_command_line_files_identical_with_and_without_exported_programs(tmp_path, monkeypatch, capsys):
+    """The same files from: no exported programs; exporting them; loading them in a new
+    process (no tracing); and loading a damaged entry (traced again, nothing shown)."""
+    import re
+
+    from diffhull import _cli, _programs
+
+    calls = {"export": 0}
+    export = _programs._export
+
+    def counted(*args):
+        calls["export"] += 1
+        return export(*args)
+
+    monkeypatch.setattr(_programs, "_export", counted)
+    folder = tmp_path / "programs"
+    monkeypatch.setattr(_cli, "PROGRAMS", str(folder))  # an absolute path: used as it is
+    argv = ["design", "--no-closure", "--stl-resolution", "12", "40"]
+
+    def files(out):
+        got = {p.name: p.read_bytes() for p in out.iterdir()}
+        got["hull.igs"] = re.sub(rb"15H\d{8}\.\d{6}", b"", got["hull.igs"])  # the date
+        # STEP: OpenCASCADE numbers its entities with counters of this process; the geometry
+        got["hull.step"] = re.findall(rb"CARTESIAN_POINT\([^;]*;|B_SPLINE_SURFACE[^;]*;", got["hull.step"])
+        return got
+
+    def design(out, cache):
+        monkeypatch.setattr(_programs, "_COMPILED", {})  # a new process
+        monkeypatch.setenv("DIFFHULL_CACHE_DIR", cache)
+        assert main(argv + ["--out", str(tmp_path / out)]) == 0
+        printed = capsys.readouterr()
+        assert printed.err == ""
+        return files(tmp_path / out), printed.out.splitlines()[1:-1]  # less the time and folder
+
+    plain = design("plain", "off")
+    assert calls["export"] == 0 and not folder.exists()
+    cache = str(tmp_path / "cache")
+    assert _differ(design("exported", cache), plain) == []
+    assert calls["export"] == 2  # the design and the hydrostatics
+    entries = sorted(folder.glob("*.jaxexport"))
+    assert [p.name.split("-")[0] for p in entries] == ["hydrostatics", "stages"]
+    assert _differ(design("loaded", cache), plain) == []
+    assert calls["export"] == 2  # a repeated command traces neither
+    stages = entries[1]
+    stages.write_bytes(stages.read_bytes()[:1000])
+    assert _differ(design("damaged", cache), plain) == []
+    assert calls["export"] == 3  # the damaged one traced again
+    assert _programs._FOLDER is None  # enabled only while the command ran
