@@ -80,7 +80,8 @@ def _summary(hull, options, hydro) -> str:
     return "\n".join(out)
 
 
-WRITER_MODULES = ("matplotlib.figure", "mpl_toolkits.mplot3d", "trimesh", "OCP.STEPControl")
+WRITER_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.collections",
+                  "trimesh", "OCP.STEPControl")
 """What `write_outputs` imports (OpenCASCADE only with ``diffhull[cad]``)."""
 
 

@@ -11,11 +11,15 @@ from ._offsets import default_waterlines, half_breadths
 
 
 def _figure(**kwargs):
-    """A figure outside pyplot: the caller's backend and pyplot state are left alone
-    (a notebook keeps its inline backend), and nothing needs closing."""
+    """A figure outside pyplot, on an Agg canvas: the caller's backend and pyplot state
+    are left alone (a notebook keeps its inline backend), nothing needs closing, and
+    `savefig` renders with Agg directly."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    return Figure(**kwargs)
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def _curve_panel(ax, curve, knots, degree, t, label, ylabel):
@@ -44,8 +48,9 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     T, L = float(p.draught), float(p.lwl)
     u = np.linspace(0, 1, 200)
     v = np.linspace(0, 1, 400)
-    fig = _figure(figsize=(16, 10), layout="constrained")
-    gs = fig.add_gridspec(3, 3, width_ratios=[1.3, 1.3, 1.2], height_ratios=[1, 1, 1])
+    fig = _figure(figsize=(16, 10))
+    gs = fig.add_gridspec(3, 3, width_ratios=[1.3, 1.3, 1.2], height_ratios=[1, 1, 1], left=0.045,
+                          right=0.99, bottom=0.05, top=0.93, wspace=0.18, hspace=0.38)
 
     # profile: keel, deck edge, ends, waterline, station positions
     ax = fig.add_subplot(gs[0, :2])
@@ -132,25 +137,192 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     return fig
 
 
-def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 30, n_v: int = 80):
-    """A 3-D view of both sides of the hull surface; saves a PNG when ``path`` is given."""
-    s = hull.surface
-    pts = surface_points(s, np.linspace(0, 1, n_u)[:, None], np.linspace(0, 1, n_v)[None, :])
-    fig = _figure(figsize=(12, 5.5), layout="constrained")
-    ax = fig.add_subplot(projection="3d")
-    ax.computed_zorder = False  # the waterline is drawn over the surface
-    for sign in (1, -1):
-        ax.plot_surface(pts[..., 0], sign * pts[..., 1], pts[..., 2], color="0.75",
-                        edgecolor="0.35", linewidth=0.2, shade=True)
-    T = float(hull.params.draught)
-    wl = half_breadths(s, np.linspace(0, 1, 200), np.array([T]))[:, 0]
-    xw = surface_points(s, np.zeros(200), np.linspace(0, 1, 200))[:, 0]
-    for sign in (1, -1):
-        ax.plot(xw, sign * wl, T + 0 * xw, "c", lw=1.5, zorder=10)
-    ranges = [np.ptp(pts[..., 0]), 2 * np.max(pts[..., 1]), np.ptp(pts[..., 2])]
-    ax.set_box_aspect(ranges, zoom=1.5)
-    ax.view_init(elev=-22, azim=-118)  # from below, off the starboard bow: the underwater body
-    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title="hull surface (both sides), design waterline in cyan")
+_VIEWS = (
+    ("three-quarter bow view, from above", 38.0, 12.0),
+    ("three-quarter stern view, from below", 218.0, -10.0),
+)
+"""`plot_hull`'s views: (title, azimuth from +x towards +y, elevation), in degrees."""
+
+_COLOURS = {"bottom": (0.72, 0.22, 0.16), "topsides": (0.93, 0.93, 0.90), "deck": (0.80, 0.72, 0.58)}
+"""Below the design waterline antifouling red, above it off-white, the deck sand."""
+
+
+def _waterline_u(surface, v: np.ndarray, z: float, n_samples: int = 401) -> np.ndarray:
+    """u where each iso-v curve rises through height ``z`` (0 where its keel is above
+    ``z``, 1 where its deck edge is below): bracketed on ``n_samples`` points, then Newton
+    steps kept inside the bracket."""
+    u = np.linspace(0.0, 1.0, n_samples)
+    zz = surface_points(surface, u[:, None], v[None, :])[..., 2]
+    above = zz >= z
+    first = np.argmax(above, axis=0)
+    cols = np.arange(v.size)
+    lo, hi = u[np.maximum(first - 1, 0)], u[first]
+    z_lo, z_hi = zz[np.maximum(first - 1, 0), cols], zz[first, cols]
+    uc = np.where(z_hi > z_lo, lo + (z - z_lo) / np.where(z_hi > z_lo, z_hi - z_lo, 1.0) * (hi - lo), lo)
+    for _ in range(4):
+        zc = surface_points(surface, uc, v)[..., 2]
+        dz = surface_points(surface, uc, v, du=1)[..., 2]
+        uc = np.clip(uc - np.where(dz > 0, (zc - z) / np.where(dz > 0, dz, 1.0), 0.0), lo, hi)
+    uc = np.where(above[0], 0.0, uc)  # keel above z
+    return np.where(above.any(axis=0), uc, 1.0)  # deck edge below z
+
+
+def _shade(base, normals, light, half):
+    """Lambert diffuse plus a Blinn-Phong highlight: the highlight's shape on the skin
+    follows its curvature."""
+    diffuse = np.clip(normals @ light, 0.0, 1.0)[..., None]
+    spec = np.clip(normals @ half, 0.0, 1.0)[..., None] ** 24
+    return np.clip(np.asarray(base) * (0.38 + 0.66 * diffuse) + 0.22 * spec, 0.0, 1.0)
+
+
+def _hull_skin(hull, n_u: int, n_v: int):
+    """The starboard surface on a grid whose rows are iso-u lines split at the design
+    waterline (row ``i_wl`` lies on it) and whose columns include the stations: points
+    ``(rows, cols, 3)``, outward unit normals, ``i_wl`` and the station columns."""
+    s, T = hull.surface, float(hull.params.draught)
+    station_v = np.asarray(hull.station_v, dtype=float)
+    v = np.unique(np.concatenate([np.linspace(0.0, 1.0, n_v), station_v]))
+    n_below = max(2, round(n_u * 0.6))
+    uw = _waterline_u(s, v, T)
+    t_b, t_a = np.linspace(0.0, 1.0, n_below), np.linspace(0.0, 1.0, n_u - n_below + 1)[1:]
+    U = np.concatenate([uw[None] * t_b[:, None], uw[None] + (1.0 - uw[None]) * t_a[:, None]])
+    V = np.broadcast_to(v[None], U.shape)
+    P = surface_points(s, U, V)
+    N = np.cross(surface_points(s, U, V, du=1), surface_points(s, U, V, dv=1))  # u up, v forward: outward
+    return P, _unit(N), n_below - 1, np.searchsorted(v, station_v)
+
+
+def _unit(a):
+    return a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-300)
+
+
+def _hull_view(ax, skin, azimuth: float, elevation: float):
+    """One orthographic view of the closed hull (both sides, deck, end caps) from
+    ``azimuth`` (degrees from +x towards +y) and ``elevation``: hidden surfaces removed
+    by back-face culling and depth order (painter's algorithm); the stations, design
+    waterline and sheer line drawn on the grid edges they are, each in front of the
+    faces beside it. Returns the view's extent (x0, x1, y0, y1) on the screen."""
+    from matplotlib.collections import PolyCollection
+
+    P, N, i_wl, st_cols = skin
+    az, el = np.radians(azimuth), np.radians(elevation)
+    eye = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])  # towards the viewer
+    right = _unit(np.cross(-eye, [0.0, 0.0, 1.0]))
+    up = np.cross(right, -eye)
+    right = -right  # y >= 0 is starboard with x forward and z up: a left-handed frame
+    light = _unit(eye + 0.4 * up + 0.15 * right)  # from just above the viewer
+    half = _unit(light + eye)
+    eps = 1e-9 * float(np.ptp(P[..., 0]))
+    mirror = np.array([1.0, -1.0, 1.0])
+    # each entry: (quads (k, 4, 3), face colours (k, 3), depths (k,), line widths, aliased)
+    items = []
+
+    def faces(quads, normals, base):
+        front = normals @ eye > 1e-9
+        depth = quads.mean(axis=-2) @ eye
+        k = front.ravel()
+        c = _shade(base, normals.reshape(-1, 3)[k], light, half)
+        items.append((quads.reshape(-1, 4, 3)[k], c, depth.ravel()[k], 0.4, False))
+        return front, depth
+
+    def edges(a, b, front_1, depth_1, front_2, depth_2, colour, width):
+        """Segments a–b between two rows of faces: seen where either face is, drawn
+        just after the nearer of them."""
+        seen = (front_1 | front_2).ravel()
+        seg = np.stack([a, b, b, a], axis=-2).reshape(-1, 4, 3)[seen]
+        depth = np.maximum(depth_1, depth_2).ravel()[seen] + eps
+        items.append((seg, np.broadcast_to(colour, (len(seg), 3)), depth, width, True))
+
+    rows = P.shape[0] - 1
+    wet = np.arange(rows) < i_wl
+    d0, d1 = P[-1, :-1], P[-1, 1:]
+    deck = np.stack([d0, d1, d1 * mirror, d0 * mirror], axis=1)
+    deck_front, deck_depth = faces(deck, _unit(np.cross(deck[:, 3] - deck[:, 0], deck[:, 1] - deck[:, 0])),
+                                   _COLOURS["deck"])
+    for side in (np.ones(3), mirror):
+        Q, Nq = P * side, N * side
+        quad = np.stack([Q[:-1, :-1], Q[1:, :-1], Q[1:, 1:], Q[:-1, 1:]], axis=2)  # (rows, cols, 4, 3)
+        qn = _unit(Nq[:-1, :-1] + Nq[1:, :-1] + Nq[1:, 1:] + Nq[:-1, 1:])
+        front, depth = np.zeros(qn.shape[:2], bool), np.zeros(qn.shape[:2])
+        for part, colour in ((wet, _COLOURS["bottom"]), (~wet, _COLOURS["topsides"])):
+            front[part], depth[part] = faces(quad[part], qn[part], colour)
+        # stations: the column's edges, between the faces on either side of it
+        pad_f = np.pad(front, ((0, 0), (1, 1)))
+        pad_d = np.pad(depth, ((0, 0), (1, 1)), constant_values=-np.inf)
+        for j in st_cols:
+            edges(Q[:-1, j], Q[1:, j], pad_f[:, j], pad_d[:, j], pad_f[:, j + 1], pad_d[:, j + 1],
+                  (0.25, 0.25, 0.25), 0.5)
+        edges(Q[i_wl, :-1], Q[i_wl, 1:], front[i_wl - 1], depth[i_wl - 1], front[i_wl], depth[i_wl],
+              (0.05, 0.15, 0.45), 1.6)
+        edges(Q[-1, :-1], Q[-1, 1:], front[-1], depth[-1], deck_front, deck_depth, (0.1, 0.1, 0.1), 0.9)
+    size = float(np.ptp(P[..., 0]))
+    for j, outward in ((0, -1.0), (-1, 1.0)):  # end caps where the ends have breadth
+        end = P[:, j]
+        if np.max(end[:, 1]) <= 1e-6 * size:
+            continue
+        cap = np.stack([end[:-1], end[1:], end[1:] * mirror, end[:-1] * mirror], axis=1)
+        cn = np.broadcast_to([outward, 0.0, 0.0], (rows, 3))
+        for part, colour in ((wet, _COLOURS["bottom"]), (~wet, _COLOURS["topsides"])):
+            faces(cap[part], cn[part], colour)
+
+    quads, colours, depth, widths, smooth = zip(*items)
+    counts = [len(q) for q in quads]
+    order = np.argsort(np.concatenate(depth), kind="stable")  # far to near
+    verts = np.concatenate(quads)
+    verts = np.stack([verts @ right, verts @ up], axis=-1)[order]
+    colours = np.concatenate(colours)[order]
+    ax.add_collection(PolyCollection(
+        verts, facecolors=colours, edgecolors=colours,
+        linewidths=np.repeat(widths, counts)[order], antialiaseds=np.repeat(smooth, counts)[order],
+    ))
+    flat = verts.reshape(-1, 2)
+    return flat[:, 0].min(), flat[:, 0].max(), flat[:, 1].min(), flat[:, 1].max()
+
+
+def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 40, n_v: int = 140):
+    """The hull as a rendered solid (both sides, deck, transom), in a three-quarter bow
+    view from above and a three-quarter stern view from below: orthographic, equal
+    scales, the design waterline (dark blue) dividing the bottom (red) from the topsides,
+    the stations and sheer line drawn on the skin, lit so that the shading and its
+    highlights follow the curvature. ``n_u`` × ``n_v`` quads per side (u split at the
+    waterline). Saves a PNG when ``path`` is given; returns the
+    `matplotlib.figure.Figure`."""
+    from matplotlib.lines import Line2D
+
+    width, pad, gap, head = 12.0, 0.012, 0.3, 0.15  # inches, pad as a fraction of the width
+    fig = _figure(figsize=(width, width * 0.5))
+    skin = _hull_skin(hull, n_u, n_v)
+    views = []
+    for title, azimuth, elevation in _VIEWS:
+        ax = fig.add_axes((0, 0, 1, 1))
+        views.append((ax, title, _hull_view(ax, skin, azimuth, elevation)))
+    # the views stacked at one scale (metres per inch), the widest filling the width
+    inner = width * (1 - 2 * pad)
+    per_inch = max(x1 - x0 for _, _, (x0, x1, _, _) in views) / inner
+    heights = [(y1 - y0) / per_inch for _, _, (_, _, y0, y1) in views]
+    fig_h = head + sum(heights) + gap * len(views)
+    fig.set_size_inches(width, fig_h)
+    top = fig_h - head - gap
+    for (ax, title, (x0, x1, y0, y1)), h in zip(views, heights):
+        ax.set_position((pad, (top - h) / fig_h, 1 - 2 * pad, h / fig_h))
+        cx = 0.5 * (x0 + x1)
+        ax.set_xlim(cx - 0.5 * inner * per_inch, cx + 0.5 * inner * per_inch)
+        ax.set_ylim(y0, y1)  # the same metres per inch as x: equal scales
+        ax.set_axis_off()
+        fig.text(pad, (top + 0.04) / fig_h, title, va="bottom", fontsize=10)
+        top -= h + gap
+    p = hull.params
+    fig.text(
+        pad, 1 - 0.06 / fig_h, f"diffhull hull: LWL {float(p.lwl):g} m, draught {float(p.draught):g} m, "
+        f"{len(np.asarray(hull.station_v))} stations", va="top", fontsize=12,
+    )
+    fig.legend(
+        handles=[Line2D([], [], color=(0.05, 0.15, 0.45), lw=1.6, label="design waterline"),
+                 Line2D([], [], color=(0.25, 0.25, 0.25), lw=0.5, label="stations"),
+                 Line2D([], [], color=(0.1, 0.1, 0.1), lw=0.9, label="sheer line")],
+        loc="upper right", ncols=3, frameon=False, fontsize=9, bbox_to_anchor=(1 - pad, 1 - 0.02 / fig_h),
+        borderaxespad=0.0,
+    )
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig

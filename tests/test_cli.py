@@ -331,3 +331,24 @@ def test_command_line_files_identical_with_and_without_exported_programs(tmp_pat
     assert _differ(design("damaged", cache), plain) == []
     assert calls["export"] == 3  # the damaged one traced again
     assert _programs._FOLDER is None  # enabled only while the command ran
+
+
+def test_hull_view_equal_scales_filling_the_canvas_with_the_waterline(patrol_hull):
+    fig = dh.plot_hull(patrol_hull)
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(float) / 255
+    dpi, (w_in, h_in) = fig.dpi, fig.get_size_inches()
+    axes = fig.get_axes()
+    assert len(axes) == 2  # bow and stern views
+    for ax in axes:
+        box = ax.get_position()
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        per_inch_x, per_inch_y = (x1 - x0) / (box.width * w_in), (y1 - y0) / (box.height * h_in)
+        assert per_inch_x == pytest.approx(per_inch_y, rel=1e-9)  # equal scales
+        rows = slice(round((1 - box.y1) * h_in * dpi) + 1, round((1 - box.y0) * h_in * dpi) - 1)
+        painted = np.any(image[rows] < 0.97, axis=2)
+        assert painted.any(axis=0).mean() > 0.95  # the hull spans the width
+        assert painted.any(axis=1).mean() > 0.95  # and the view's height
+        assert painted.mean() > 0.45  # a solid, not a wireframe
+        navy = np.all(np.abs(image[rows] - (0.05, 0.15, 0.45)) < 0.08, axis=2)
+        assert navy.sum() > 500  # the design waterline is drawn
