@@ -7,7 +7,7 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float, Int
 
 from ._bspline import SpanPolynomials, basis, clamped_uniform_knots
 from ._params import DesignOptions
@@ -26,11 +26,16 @@ class StationFits(eqx.Module):
     distances: Float[Array, "n_st n_pts"]
     """Sample-to-curve distance, m."""
     max_distance: Float[Array, " n_st"]
+    converged: Bool[Array, " n_st"]
+    """The anchored fit met its convergence test within ``options.fit_iterations``."""
+    iterations: Int[Array, " n_st"]
+    """Newton systems the station's fit solved."""
     tolerance: float = eqx.field(static=True)
 
     @property
     def within_tolerance(self) -> Array:
-        return self.max_distance <= self.tolerance
+        """Converged, and every sample within ``tolerance`` of its curve."""
+        return self.converged & (self.max_distance <= self.tolerance)
 
 
 def centripetal(points: Float[Array, "n 2"], exponent: float = 0.5) -> Float[Array, " n"]:
@@ -152,6 +157,99 @@ def _lsq_jvp(primals, tangents):
     return p, dp_fix + dm_z + mdz
 
 
+def _to_ctrl(z, q0, qn, d0, d1):
+    """Control points ``P(z) = P_fix + M z`` of the constrained unknowns ``z = (α, γ, X)``:
+    ``P_0 = Q_0``, ``P_1 = Q_0 + α·d0``, ``P_2 … P_{N−2} = X``, ``P_{N−1} = Q_n − γ·d1``,
+    ``P_N = Q_n``."""
+    interior = z[2:].reshape(-1, 2)
+    return _rows(q0 + z[0] * d0, interior, qn - z[1] * d1, q0, qn)
+
+
+def _mt(v, d0, d1):
+    """``Mᵀ`` of `_to_ctrl` on the last two axes ``(n, 2)`` of ``v``: row vectors in the
+    control points' coordinates to row vectors in ``z``."""
+    n = v.shape[-2]
+    lead = v.shape[:-2]
+    return jnp.concatenate(
+        [(v[..., 1, :] @ d0)[..., None], -(v[..., n - 2, :] @ d1)[..., None],
+         v[..., 2 : n - 2, :].reshape(lead + (2 * (n - 4),))], -1)  # fmt: skip
+
+
+class _Anchored(eqx.Module):
+    """One station's data for the anchored objective (Eq. below in `fit_station`)."""
+
+    points: Float[Array, "n_pts 2"]
+    d0: Float[Array, " 2"]
+    d1: Float[Array, " 2"]
+    s: Float[Array, " n_pts"]
+    mu: Float[Array, ""]
+    length: Float[Array, ""]
+
+
+def _free(m):
+    """True for the samples whose parameter is an unknown (all but the end samples)."""
+    return (jnp.arange(m) > 0) & (jnp.arange(m) < m - 1)
+
+
+def _energy(z, t, data: _Anchored, spline: SpanPolynomials):
+    """``E(z, t) = Σ|C(t_k; P(z)) − Q_k|² + μ·Σ(t_k − s_k)²``."""
+    ctrl = _to_ctrl(z, data.points[0], data.points[-1], data.d0, data.d1)
+    (c,) = spline.curve_components(ctrl, t)
+    r2 = sum((a - data.points[:, d]) ** 2 for d, a in enumerate(c))
+    return jnp.sum(r2) + data.mu * jnp.sum((t - data.s) ** 2)
+
+
+def _gradient(z, t, data: _Anchored, spline: SpanPolynomials):
+    """``½∇E``: ``g_z = Mᵀ Aᵀ R`` and ``g_t,k = C'(t_k)·r_k + μ (t_k − s_k)`` (zero at the held
+    end samples), with ``R`` the residuals ``r_k = C(t_k) − Q_k`` and ``A`` the basis matrix."""
+    ctrl = _to_ctrl(z, data.points[0], data.points[-1], data.d0, data.d1)
+    a, a1 = spline.basis(t, (0, 1))
+    r = a @ ctrl - data.points
+    g_t = jnp.sum((a1 @ ctrl) * r, -1) + data.mu * (t - data.s)
+    return _mt(a.T @ r, data.d0, data.d1), jnp.where(_free(t.shape[0]), g_t, 0.0)
+
+
+def _hessian(z, t, data: _Anchored, spline: SpanPolynomials):
+    """The blocks of ``½∇²E`` (exact Newton, not Gauss–Newton), with the held end samples'
+    rows replaced by the identity: ``H_zz = Mᵀ(G ⊗ I₂)M`` (``G = AᵀA``; E is quadratic in
+    the control points), per sample ``h_k = |C'_k|² + r_k·C''_k + μ`` and the column
+    ``Z_k = Mᵀ vec(a'_k r_kᵀ + a_k C'_kᵀ)`` of ``∂²E/∂z∂t_k``, each ``t_k`` touching only its
+    own residual. Also the Gauss–Newton part of the diagonal (for the damping) and ``½∇E``."""
+    d0, d1 = data.d0, data.d1
+    ctrl = _to_ctrl(z, data.points[0], data.points[-1], d0, d1)
+    a, a1, a2 = spline.basis(t, (0, 1, 2))
+    r = a @ ctrl - data.points
+    c1, c2 = a1 @ ctrl, a2 @ ctrl
+    free = _free(t.shape[0])
+    g = a.T @ a
+    g4 = g[:, None, :, None] * jnp.eye(2, dtype=g.dtype)[None, :, None, :]
+    h_zz = _mt(jnp.moveaxis(_mt(g4, d0, d1), -1, 0), d0, d1)
+    zk = _mt(a1[:, :, None] * r[:, None, :] + a[:, :, None] * c1[:, None, :], d0, d1)
+    zk = jnp.where(free[:, None], zk, 0.0)
+    speed2 = jnp.sum(c1 * c1, -1) + data.mu
+    h_t = jnp.where(free, speed2 + jnp.sum(r * c2, -1), 1.0)
+    gn_t = jnp.where(free, speed2, 1.0)
+    g_t = jnp.where(free, jnp.sum(c1 * r, -1) + data.mu * (t - data.s), 0.0)
+    return (h_zz, zk, h_t, jnp.diagonal(h_zz), gn_t), (_mt(a.T @ r, d0, d1), g_t)
+
+
+def _schur_factor(h_zz, zk, h_t):
+    """Cholesky factor of the Schur complement ``S = H_zz − Σ_k Z_k Z_kᵀ / h_k`` (the
+    ``t_k`` eliminated per sample); NaN when the Hessian is not positive definite."""
+    s = h_zz - zk.T @ (zk / h_t[:, None])
+    ok = jnp.all(h_t > 0)
+    return jnp.where(ok, jnp.linalg.cholesky(s), jnp.nan)
+
+
+def _schur_solve(chol, zk, h_t, b_z, b_t):
+    """Solves ``[[H_zz, Z], [Zᵀ, diag h]] (dz, dt) = (b_z, b_t)`` with `_schur_factor`'s
+    factor: ``S dz = b_z − Z (b_t / h)``, then ``dt = (b_t − Zᵀ dz) / h``."""
+    rhs = b_z - zk.T @ (b_t / h_t)
+    y = jax.scipy.linalg.solve_triangular(chol, rhs, lower=True)
+    dz = jax.scipy.linalg.solve_triangular(chol.T, y, lower=False)
+    return dz, (b_t - zk @ dz) / h_t
+
+
 def _project(t, points, ctrl, spline: SpanPolynomials, steps):
     """Foot points: ``steps`` (≥ 1) Newton steps on ``(C(t) − Q)·C'(t) = 0`` per sample
     (Eq. 20) from ``t``, end samples held at 0 and 1. Differentiated implicitly
@@ -202,36 +300,119 @@ def _foot_points_jvp(spline, steps, primals, tangents):
     return ts, jnp.where(free, -df / jnp.where(free, dfdt, 1.0), 0.0)
 
 
+FIT_RTOL = 1e-7
+"""Convergence test of `_newton`: an undamped-enough (λ ≤ 1) Newton step that moves every
+unknown of ``z`` by at most ``FIT_RTOL`` times the station's length and every ``t_k`` by at
+most ``FIT_RTOL``. Newton converges quadratically there, so the unknowns are then within
+about ``FIT_RTOL²`` (relative) of the minimiser."""
+
+
+def _start(data: _Anchored, spline: SpanPolynomials, steps: int):
+    """The start: ``z`` of the linear least squares (`_constrained_lsq`) on the parameters
+    ``s``, and ``t`` the foot points of the samples on that curve (``steps`` Newton steps
+    of Eq. 20 from ``s``, `_foot_points`)."""
+    p, (*_, alpha, gamma) = _lsq_solve(spline.basis(data.s)[0], data.points, data.d0, data.d1)
+    t = _foot_points(spline, steps, data.s, data.points, p)
+    return jnp.concatenate([jnp.stack([alpha, gamma]), p[2:-2].reshape(-1)]), t
+
+
+def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
+    """Damped Newton (Levenberg–Marquardt) on the joint unknowns ``(z, t)`` from `_start`:
+    ``(H + λD) δ = −½∇E`` with the exact Hessian H (`_hessian`) and D its Gauss–Newton
+    diagonal, the ``t_k`` eliminated per sample (`_schur_factor`, `_schur_solve`). A step
+    is taken when it does not raise E (beyond rounding), then λ ← λ/100; else, or when the
+    system is not positive definite, the step is refused and λ ← max(10λ, 10⁻²). λ starts
+    at 10⁻⁶. Stops on `FIT_RTOL`, or after ``max_iter`` systems. Returns ``z``, ``t``,
+    whether it converged and the number of systems solved."""
+    z, t = _start(data, spline, steps)
+    tol_z = FIT_RTOL * data.length
+    state = (z, t, _energy(z, t, data, spline), jnp.asarray(1e-6, z.dtype), jnp.asarray(0), jnp.asarray(False))
+
+    def cond(state):
+        return (~state[5]) & (state[4] < max_iter)
+
+    def body(state):
+        z, t, e, lam, it, _ = state
+        (h_zz, zk, h_t, dz_diag, gn_t), (g_z, g_t) = _hessian(z, t, data, spline)
+        h_t = h_t + lam * gn_t
+        chol = _schur_factor(h_zz + lam * jnp.diag(dz_diag), zk, h_t)
+        dz, dt = _schur_solve(chol, zk, h_t, -g_z, -g_t)
+        z1, t1 = z + dz, t + dt
+        e1 = _energy(z1, t1, data, spline)
+        ok = jnp.isfinite(e1) & (e1 <= e * (1 + 1e-12))  # a rise at rounding level is no rise
+        small = (jnp.max(jnp.abs(dz)) <= tol_z) & (jnp.max(jnp.abs(dt)) <= FIT_RTOL) & (lam <= 1.0)
+        z, t, e = (jnp.where(ok, a, b) for a, b in ((z1, z), (t1, t), (e1, e)))
+        lam = jnp.where(ok, jnp.maximum(0.01 * lam, 1e-15), jnp.maximum(10.0 * lam, 1e-2))
+        return z, t, e, lam, it + 1, small
+
+    if max_iter == 0:
+        return z, t, state[5], state[4]
+    z, t, _, _, it, done = jax.lax.while_loop(cond, body, state)
+    return z, t, done, it
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _anchored_fit(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
+    """The minimiser ``(z, t)`` of the anchored objective (`_newton`), with the convergence
+    flag and the iteration count as floats; differentiated implicitly (below)."""
+    z, t, done, it = _newton(spline, max_iter, steps, data)
+    return z, t, jnp.stack([done, it]).astype(z.dtype)
+
+
+@_anchored_fit.defjvp
+def _anchored_fit_jvp(spline, max_iter, steps, primals, tangents):
+    """The implicit function theorem at the minimiser: ``½∇E(z, t; θ) = 0`` gives
+    ``H (dz, dt) = −∂_θ(½∇E)·dθ`` for the data ``θ`` (samples, tangent directions, anchor
+    parameters and weight); one forward-mode pass of `_gradient` in θ and one solve with
+    the Schur factor of the exact Hessian at the minimiser. Exact where the fit has
+    converged; no derivative passes through the iterations. Linear in ``dθ`` with fixed
+    factors, so the reverse pass is the transposed solve."""
+    (data,), (d_data,) = primals, tangents
+    z, t, info = _anchored_fit(spline, max_iter, steps, data)
+    (h_zz, zk, h_t, _, _), _ = _hessian(z, t, data, spline)
+    chol = _schur_factor(h_zz, zk, h_t)
+    _, (dg_z, dg_t) = jax.jvp(lambda d: _gradient(z, t, d, spline), (data,), (d_data,))
+    dz, dt = _schur_solve(chol, zk, h_t, -dg_z, -dg_t)
+    return (z, t, info), (dz, dt, jnp.zeros_like(info))
+
+
 def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: DesignOptions):
-    """One station: centripetal start, then ``fit_iterations`` sweeps of project-and-refit.
+    """One station: the minimiser of the anchored distance objective, then its foot points.
 
-    The sweeps run a fixed count (a ``fori_loop``), so the fit is a smooth function of
-    the samples, and AD differentiates through the sweeps, with each projection's foot
-    points differentiated implicitly (`_foot_points`; exact, as they converge). The
-    count defines the result: the sweeps settle only over thousands of iterations
-    (the control points drift by centimetres along a nearly flat valley of the distance
-    objective while the largest distance hardly changes; `benchmarks/fit_convergence.py`),
-    so there is no practical converged fit to differentiate instead.
+    The control points ``P(z)`` (end points and end tangent directions imposed, `_to_ctrl`)
+    and the parameters ``t_k`` of the samples minimise
 
-    A ``straight`` station (a stem line) keeps chord-length parameters and is not
-    corrected: every parameterisation of a line fits it exactly, so correction would
-    drift among them; chord length gives the unique evenly spaced control polygon.
+        E(z, t) = Σ_k |C(t_k; P(z)) − Q_k|² + (w·L)² Σ_k (t_k − s_k)²,
+
+    ``w = options.fit_anchor``, ``L`` the length of the station's sample polygon and
+    ``s_k`` its centripetal parameters (NURBS Book Eq. 9.6), where the parameter
+    correction also starts. The first term alone (point-distance minimisation, the paper's
+    project-and-refit) has a nearly flat valley along reparameterisations of the curve;
+    the second makes the minimiser unique and reached in a few Newton steps (`_newton`, at
+    most ``options.fit_iterations``). Derivatives by the implicit function theorem at the
+    minimiser (`_anchored_fit`). The reported parameters and distances are then the true
+    foot points on the fitted curve (``options.projection_steps`` Newton steps on Eq. 20
+    from ``t``, `_project`), which the tolerance is checked on.
+
+    A ``straight`` station (a stem line) is anchored to chord-length parameters: there
+    the curve with evenly spaced control points on the line fits every sample exactly at
+    ``t = s`` (linear precision), so that is the minimiser, and the start.
+
+    Returns the control points, foot-point parameters, distances, a convergence flag and
+    the number of Newton systems solved.
     """
     t_chord = centripetal(points, exponent=1.0)
-    t = jnp.where(straight, t_chord, centripetal(points))
-
-    def sweep(_, t):
-        ctrl = _constrained_lsq(t, points, d0, d1, spline)
-        t = _project(t, points, ctrl, spline, options.projection_steps)
-        return jnp.where(straight, t_chord, t)
-
-    t = jax.lax.fori_loop(0, options.fit_iterations, sweep, t)
-    ctrl = _constrained_lsq(t, points, d0, d1, spline)
+    s = jnp.where(straight, t_chord, centripetal(points))
+    length = jnp.sum(jnp.sqrt(jnp.sum(jnp.diff(points, axis=0) ** 2, -1)))
+    mu = (options.fit_anchor * length) ** 2
+    data = _Anchored(points, d0, d1, s, mu, length)
+    z, t, info = _anchored_fit(spline, options.fit_iterations, options.projection_steps, data)
+    ctrl = _to_ctrl(z, points[0], points[-1], d0, d1)
     t = _project(t, points, ctrl, spline, options.projection_steps)
     (c,) = spline.curve_components(ctrl, t)
     dist = jnp.sqrt(sum((a - points[:, d]) ** 2 for d, a in enumerate(c)) + 1e-300)
-    return ctrl, t, dist
-
+    info = jax.lax.stop_gradient(info)
+    return ctrl, t, dist, info[0] > 0, info[1].astype(jnp.int32)
 
 def fit_stations(stations: Stations, options: DesignOptions) -> StationFits:
     """Fit every station with the same degree, control-point count and knots (Sec. 3.4)."""
@@ -239,7 +420,7 @@ def fit_stations(stations: Stations, options: DesignOptions) -> StationFits:
     knots = clamped_uniform_knots(n_ctrl, degree)
     spline = SpanPolynomials(knots, degree)
     fit = jax.vmap(lambda q, a, b, s: fit_station(q, a, b, s, spline, options))
-    ctrl2, t, dist = fit(
+    ctrl2, t, dist, converged, iterations = fit(
         stations.points, stations.tangent_keel, stations.tangent_deck, stations.straight
     )
     x = jnp.broadcast_to(stations.x[:, None, None], ctrl2.shape[:2] + (1,))
@@ -251,6 +432,8 @@ def fit_stations(stations: Stations, options: DesignOptions) -> StationFits:
         params=t,
         distances=dist,
         max_distance=jnp.max(dist, axis=-1),
+        converged=converged,
+        iterations=iterations,
         tolerance=float(options.tolerance),
     )
 

@@ -161,13 +161,14 @@ class DesignOptions(eqx.Module):
       fitted station (Sec. 3.4); shared by all stations.
     - `n_samples_under`, `n_samples_above`: sample points on the underwater (Eq. 17)
       and above-water (quadratic Bézier) parts of each station.
-    - `fit_iterations`: parameter-correction sweeps of the fit (project, refit), fixed.
-    - `projection_steps`: Newton steps of each point-to-curve projection per sweep. The
-      fit's derivatives treat the foot points as exact (the implicit derivative of Eq. 20):
-      exact when the projections converge, as they do at the default 3 (on both presets the
-      residual is ≤ 4e-9 in the first sweep and at rounding level after). With 1 step and
-      only 3 sweeps (the closure test's small sizes) they were measured up to 0.3 % of a
-      derivative's size off finite differences (2.8 % on a small component).
+    - `fit_anchor`: the weight w of the fit's anchoring term ``(w·L)² Σ(t_k − s_k)²``
+      (`fit_station`): it makes the fitted curve a unique minimiser, reached in a few
+      Newton steps; a smaller w fits a little closer and needs more steps.
+    - `fit_iterations`: bound on the Newton systems of each station's fit; a station that
+      has not converged within it fails (`StationFits.converged`, status ``fit_tolerance``).
+    - `projection_steps`: Newton steps of each point-to-curve projection (Eq. 20): the
+      fit's start (foot points on the first curve) and its reported distances (foot points
+      on the fitted curve, differentiated as exact foot points).
     - `tolerance`: largest allowed sample-to-curve distance of a fitted station, m.
     - `loft_degree`: degree in v of the lofted surface (lowered to n_stations - 1 if needed).
     - `solver_rtol`, `solver_atol`, `max_steps`: Newton settings of the SAC/WL solves
@@ -183,7 +184,8 @@ class DesignOptions(eqx.Module):
     n_ctrl: int = eqx.field(static=True, default=9)
     n_samples_under: int = eqx.field(static=True, default=40)
     n_samples_above: int = eqx.field(static=True, default=20)
-    fit_iterations: int = eqx.field(static=True, default=30)
+    fit_iterations: int = eqx.field(static=True, default=20)
+    fit_anchor: float = eqx.field(static=True, default=0.07)
     projection_steps: int = eqx.field(static=True, default=3)
     tolerance: float = eqx.field(static=True, default=0.002)
     loft_degree: int = eqx.field(static=True, default=3)
@@ -214,6 +216,7 @@ class DesignOptions(eqx.Module):
             f"n_samples_under + n_samples_above > n_ctrl + 2 = {self.n_ctrl + 2}",
         )
         need("fit_iterations", isinstance(self.fit_iterations, int) and self.fit_iterations >= 0, "int >= 0")
+        need("fit_anchor", float(self.fit_anchor) > 0 and np.isfinite(self.fit_anchor), "finite float > 0")
         need("projection_steps", isinstance(self.projection_steps, int) and self.projection_steps >= 1, "int >= 1")
         need("tolerance", float(self.tolerance) > 0 and np.isfinite(self.tolerance), "finite float > 0")
         need("loft_degree", isinstance(self.loft_degree, int) and self.loft_degree >= 1, "int >= 1")

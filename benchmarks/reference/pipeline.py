@@ -4,8 +4,9 @@ Independent of diffhull's own stages: it reads a `diffhull.HullParameters` and
 `diffhull.DesignOptions` (converted to floats once, by `as_numpy`), and uses nothing
 else from diffhull. The basis functions are `benchmarks.reference.bspline` (NURBS
 Book A2.1–A2.3 in NumPy), the SAC and waterline systems are solved by MINPACK's Powell
-hybrid (`scipy.optimize.fsolve`, as the paper did), the station fits by a Lagrange
-(KKT) system per station (P&T §9.4.2) solved by `numpy.linalg.solve`, and the loft by
+hybrid (`scipy.optimize.fsolve`, as the paper did), the station fits by
+`scipy.optimize.least_squares` from a Lagrange (KKT) linear fit (P&T §9.4.2, solved by
+`numpy.linalg.solve`), and the loft by
 `scipy.linalg.solve`.
 
 What is shared with diffhull on purpose (so that the two pick the same roots and the
@@ -18,9 +19,10 @@ same fits; conventions of diffhull, not of the paper):
 - the station sampling (underwater samples evenly spaced in the length of the linear
   and power terms, ``√(1 + k²)·b·s + (T_n − k·b)·s^q``; the Bézier samples evenly in
   its parameter), stem handling, tangent choices and the feasibility codes;
-- the fit: centripetal start, ``fit_iterations`` sweeps of (fit, ``projection_steps``
-  Newton steps of the foot points with a tanh-limited step of at most half a knot
-  span), chord-length parameters kept for straight stations;
+- the fit's objective (anchored point distances, ``fit_anchor``; centripetal anchors,
+  chord length for straight stations; its own solver, MINPACK's Levenberg–Marquardt on
+  the joint unknowns) and the final projection (``projection_steps`` Newton steps of the
+  foot points, tanh-limited to half a knot span);
 - the loft: centripetal v averaged over the control-point rows, averaged knots.
 """
 
@@ -81,7 +83,7 @@ class RefOptions:
     n_ctrl: int = 9
     n_samples_under: int = 40
     n_samples_above: int = 20
-    fit_iterations: int = 30
+    fit_anchor: float = 0.07
     projection_steps: int = 3
     tolerance: float = 0.002
     loft_degree: int = 3
@@ -495,29 +497,107 @@ def project(t, points_yz, ctrl, knots, degree, steps):
     return t
 
 
+def anchored_fit(points, d0, d1, s, mu, ctrl0, knots, degree, polish=8):
+    """One station: ``min Σ|C(t_k) − Q_k|² + μ Σ(t_k − s_k)²`` over the constrained control
+    points (``P_1 = Q_0 + α·d0``, ``P_{N−1} = Q_n − γ·d1``, the interior ones free; ends
+    held) and the interior samples' ``t_k``: ``scipy.optimize.least_squares`` (MINPACK's
+    Levenberg–Marquardt, ``method="lm"``, analytic Jacobian) from the linear fit ``ctrl0``
+    at ``t = s``, then up to ``polish`` full Newton steps with the dense exact Hessian
+    ``JᵀJ + Σ r·∇²r`` (LM's Gauss–Newton model converges only linearly on a problem with
+    residuals, and its stopping tests leave ~1e-9 m there). Returns the control points,
+    ``t``, and whether MINPACK succeeded and the last Newton step was below 1e-13."""
+    n, m = ctrl0.shape[0], points.shape[0]
+    q0, qn = points[0], points[-1]
+    root_mu = np.sqrt(mu)
+    nu = 2 * n - 6
+
+    def unpack(x):
+        ctrl = np.empty((n, 2))
+        ctrl[0], ctrl[-1] = q0, qn
+        ctrl[1], ctrl[-2] = q0 + x[0] * d0, qn - x[1] * d1
+        ctrl[2:-2] = x[2:nu].reshape(n - 4, 2)
+        t = np.concatenate([[0.0], x[nu:], [1.0]])
+        return ctrl, t
+
+    def dz_rows(a):
+        """∂(a @ ctrl)/∂z for each coordinate c: (2, m, nu)."""
+        out = np.zeros((2, a.shape[0], nu))
+        for c in range(2):
+            out[c, :, 0] = a[:, 1] * d0[c]
+            out[c, :, 1] = -a[:, n - 2] * d1[c]
+            out[c, :, 2 + c : nu : 2] = a[:, 2 : n - 2]
+        return out
+
+    def residual(x):
+        ctrl, t = unpack(x)
+        r = basis_matrices(knots, degree, t)[0] @ ctrl - points
+        return np.concatenate([r[:, 0], r[:, 1], root_mu * (t[1:-1] - s[1:-1])])
+
+    def jacobian(x):
+        ctrl, t = unpack(x)
+        a, a1 = basis_matrices(knots, degree, t, 1)
+        c1 = a1 @ ctrl
+        jac = np.zeros((3 * m - 2, nu + m - 2))
+        jz = dz_rows(a)
+        for c in range(2):
+            jac[c * m : (c + 1) * m, :nu] = jz[c]
+            jac[c * m + np.arange(1, m - 1), nu + np.arange(m - 2)] = c1[1:-1, c]
+        jac[2 * m + np.arange(m - 2), nu + np.arange(m - 2)] = root_mu
+        return jac
+
+    def newton_step(x):
+        ctrl, t = unpack(x)
+        a, a1, a2 = basis_matrices(knots, degree, t, 2)
+        r = a @ ctrl - points
+        jac, res = jacobian(x), residual(x)
+        hess = jac.T @ jac
+        k = np.arange(1, m - 1)
+        hess[nu + k - 1, nu + k - 1] += np.sum(r[k] * (a2 @ ctrl)[k], -1)  # r·C''
+        cross = np.einsum("kc,ckz->kz", r, dz_rows(a1))[k]  # r·∂C'(t_k)/∂z
+        hess[nu + k - 1, :nu] += cross
+        hess[:nu, nu + k - 1] += cross.T
+        return np.linalg.solve(hess, -jac.T @ res)
+
+    alpha = (ctrl0[1] - q0) @ d0 / (d0 @ d0)
+    gamma = (qn - ctrl0[-2]) @ d1 / (d1 @ d1)
+    x0 = np.concatenate([[alpha, gamma], ctrl0[2:-2].ravel(), s[1:-1]])
+    sol = scipy.optimize.least_squares(residual, x0, jac=jacobian, method="lm",
+                                       xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)  # fmt: skip
+    x, step = sol.x, np.inf
+    for _ in range(polish):
+        dx = newton_step(x)
+        x, step = x + dx, np.max(np.abs(dx))
+        if step < 1e-13:
+            break
+    ctrl, t = unpack(x)
+    return ctrl, t, bool(sol.status > 0 and step < 1e-13)
+
+
 def fit_stations(st: dict, opts: RefOptions) -> dict:
-    """Sec. 3.4 for all stations together: centripetal start (chord length for straight
-    stations), ``fit_iterations`` sweeps of (KKT fit, projection), a last fit and
-    projection, then the sample-to-curve distances."""
+    """Sec. 3.4 with the anchored objective, station by station (`anchored_fit`): anchors
+    ``s`` centripetal (chord length for straight stations), ``μ = (w·L)²`` with ``L`` the
+    sample polygon's length; then the foot points on the fitted curve (``projection_steps``
+    Newton steps from the fit's ``t``) and the sample-to-curve distances."""
     degree, n_ctrl = opts.fit_degree, opts.n_ctrl
     knots = clamped_uniform_knots(n_ctrl, degree)
     pts, straight = st["points"], st["straight"][:, None]
     lsq = ConstrainedLSQ(pts, st["tangent_keel"], st["tangent_deck"], knots, degree, n_ctrl)
     pts_yz = np.ascontiguousarray(np.moveaxis(pts, -1, 0))
-    t_chord = centripetal(pts, 1.0)
-    t = np.where(straight, t_chord, centripetal(pts))
-    for _ in range(opts.fit_iterations):
-        ctrl = lsq(t)
-        t = project(t, pts_yz, ctrl, knots, degree, opts.projection_steps)
-        t = np.where(straight, t_chord, t)
-    ctrl = lsq(t)
+    s = np.where(straight, centripetal(pts, 1.0), centripetal(pts))
+    ctrl0 = lsq(s)
+    length = np.sum(np.linalg.norm(np.diff(pts, axis=1), axis=-1), -1)
+    ctrl, t, converged = np.empty_like(ctrl0), np.empty_like(s), np.empty(pts.shape[0], bool)
+    for i in range(pts.shape[0]):
+        ctrl[i], t[i], converged[i] = anchored_fit(
+            pts[i], st["tangent_keel"][i], st["tangent_deck"][i], s[i],
+            (opts.fit_anchor * length[i]) ** 2, ctrl0[i], knots, degree)  # fmt: skip
     t = project(t, pts_yz, ctrl, knots, degree, opts.projection_steps)
     r = curve_derivatives(knots, degree, t, ctrl)[0] - pts_yz
     dist = np.sqrt(np.sum(r**2, 0))
     x = np.broadcast_to(st["x"][:, None, None], ctrl.shape[:2] + (1,))
     return {
         "control_points": np.concatenate([x, ctrl], -1), "knots": knots, "degree": degree,
-        "params": t, "distances": dist, "max_distance": dist.max(-1),
+        "params": t, "distances": dist, "max_distance": dist.max(-1), "converged": converged,
     }
 
 
