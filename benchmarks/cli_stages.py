@@ -1,15 +1,23 @@
-"""What a `diffhull design` process spends its time on, stage by stage, in one fresh process.
+"""What a `diffhull design` process spends its time on, stage by stage, cold and warm.
 
-    python benchmarks/cli_stages.py [--repo PATH] [--no-closure] [--sequential]
+    python benchmarks/cli_stages.py [--base PATH] [--rounds N] [--no-closure]
+    python benchmarks/cli_stages.py --one [--repo PATH] [--no-closure] [--sequential]
 
-The command line's work done step by step (patrol boat, closure on unless told otherwise):
-imports, design, hydrostatics, then each file of `write_outputs`. The design runs as the
-command line runs it, with the hydrostatics' compilation and the writers' imports in a
-background thread beside it (`_cli._design_then`), so the later steps find that work done
-and the total is the command's own; ``--sequential`` (or a ``--repo`` without
-`_design_then`) runs every step after the one before instead. Uses the same persistent
-compilation cache as the command line (``DIFFHULL_CACHE_DIR``); run it twice to see the
-warm-cache times. ``--repo`` imports diffhull from another checkout (for comparisons).
+Without ``--one``: for each round, for this checkout and (with ``--base``) another one,
+a fresh process on an empty cache folder (cold), then another on the cache it left
+(warm), each reporting its stages; then, interleaved, the warm command itself
+(``diffhull design``, its wall time from outside) beside the bare start-up
+``python -c "import jax, jax.numpy as jnp; jnp.zeros(3).block_until_ready(); import
+matplotlib"``. Prints the median of the rounds of every stage and the ratio of the warm
+command to the bare start-up.
+
+``--one`` runs one process's stages, as the command line does them (patrol boat, closure
+on unless told otherwise): imports, the design with the hydrostatics' compilation and the
+writers' imports beside it (`_cli._design_then`; ``--sequential`` or a ``--repo`` without
+it runs every step after the one before), hydrostatics, then each file of
+`write_outputs`; inside `_programs.enabled` where the checkout has it, with the command
+line's cache folder (``DIFFHULL_CACHE_DIR``). ``--repo`` imports diffhull from another
+checkout.
 """
 
 import time
@@ -17,48 +25,123 @@ import time
 T0 = time.perf_counter()
 
 import argparse  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-ap = argparse.ArgumentParser()
-ap.add_argument("--repo", default=str(Path(__file__).resolve().parents[1]))
-ap.add_argument("--no-closure", action="store_true")
-ap.add_argument("--sequential", action="store_true", help="no background thread beside the design")
-args = ap.parse_args()
-sys.path.insert(0, args.repo)
-
-from diffhull import _cli  # noqa: E402
-
-_cli._compilation_cache()
-import jax  # noqa: E402
-
-import diffhull as dh  # noqa: E402
-from diffhull import _cad, _iges, _mesh, _offsets, _output, _plots  # noqa: E402
-
-times = {"imports": time.perf_counter() - T0}
+HERE = Path(__file__).resolve()
+BARE = "import jax, jax.numpy as jnp; jnp.zeros(3).block_until_ready(); import matplotlib"
 
 
-def timed(name, fn):
+def one(args) -> None:
+    """The stages of one process, printed as one JSON line."""
+    sys.path.insert(0, args.repo)
+    import contextlib
+
+    from diffhull import _cli
+
+    cache = _cli._compilation_cache()
+    import jax
+
+    import diffhull as dh
+    from diffhull import _cad, _iges, _mesh, _offsets, _output, _plots
+
+    times = {"imports": time.perf_counter() - T0}
+
+    def timed(name, fn):
+        t = time.perf_counter()
+        out = jax.block_until_ready(fn())
+        times[name] = time.perf_counter() - t
+        return out
+
+    programs = contextlib.nullcontext()
+    if cache and hasattr(_cli, "PROGRAMS"):
+        from diffhull import _programs
+
+        programs = _programs.enabled(os.path.join(cache, _cli.PROGRAMS))
+    opts = dh.DesignOptions(closure=not args.no_closure)
+    with programs:
+        if args.sequential or not hasattr(_cli, "_design_then"):
+            hull = timed("design", lambda: dh.design(dh.presets.patrol_boat(), opts))
+        else:
+            hull = timed("design", lambda: _cli._design_then(dh.presets.patrol_boat(), opts, _cli.WRITER_MODULES))
+        hydro = timed("hydrostatics", lambda: dh.hydrostatics(hull))
+    out = Path(tempfile.mkdtemp(prefix="diffhull-cli-stages-"))
+    timed("hull.igs", lambda: _iges.write_iges(hull.surface, out / "hull.igs", both_sides=True, labels=["HULL"]))
+    if timed("OCP import", _cad.have_occ):
+        timed("hull.step", lambda: _cad.write_step(hull.surface, out / "hull.step", both_sides=True))
+    timed("hull.stl", lambda: _mesh.write_stl(hull, out / "hull.stl", n_u=48, n_v=240))
+    timed("offsets.csv", lambda: _offsets.write_offsets(hull, out / "offsets.csv"))
+    timed("lines.png", lambda: _plots.plot_lines(hull, out / "lines.png", hydrostatics=hydro) and None)
+    timed("hull.png", lambda: _plots.plot_hull(hull, out / "hull.png") and None)
+    timed("report.json", lambda: _output.report(hull, opts, hydro))
+    times["total"] = time.perf_counter() - T0
+    print(json.dumps(times))
+
+
+def _stages(repo, cache, no_closure):
+    env = dict(os.environ, DIFFHULL_CACHE_DIR=cache)
+    cmd = [sys.executable, str(HERE), "--one", "--repo", repo] + (["--no-closure"] if no_closure else [])
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _wall(cmd, env) -> float:
     t = time.perf_counter()
-    out = jax.block_until_ready(fn())
-    times[name] = time.perf_counter() - t
-    return out
+    subprocess.run(cmd, env=env, capture_output=True, check=True)
+    return time.perf_counter() - t
 
 
-opts = dh.DesignOptions(closure=not args.no_closure)
-if args.sequential or not hasattr(_cli, "_design_then"):
-    hull = timed("design", lambda: dh.design(dh.presets.patrol_boat(), opts))
-else:
-    hull = timed("design (+ beside it)", lambda: _cli._design_then(dh.presets.patrol_boat(), opts, _cli.WRITER_MODULES))
-hydro = timed("hydrostatics", lambda: dh.hydrostatics(hull))
-out = Path(tempfile.mkdtemp(prefix="diffhull-cli-stages-"))
-timed("hull.igs", lambda: _iges.write_iges(hull.surface, out / "hull.igs", both_sides=True, labels=["HULL"]))
-if timed("OCP import", _cad.have_occ):
-    timed("hull.step", lambda: _cad.write_step(hull.surface, out / "hull.step", both_sides=True))
-timed("hull.stl", lambda: _mesh.write_stl(hull, out / "hull.stl", n_u=48, n_v=240))
-timed("offsets.csv", lambda: _offsets.write_offsets(hull, out / "offsets.csv"))
-timed("lines.png", lambda: _plots.plot_lines(hull, out / "lines.png", hydrostatics=hydro) and None)
-timed("hull.png", lambda: _plots.plot_hull(hull, out / "hull.png") and None)
-timed("report.json", lambda: _output.report(hull, opts, hydro))
-print("  ".join(f"{k} {v:.2f} s" for k, v in times.items()) + f"  total {time.perf_counter() - T0:.2f} s")
+def compare(args) -> None:
+    trees = {"this checkout": str(HERE.parents[1])}
+    if args.base:
+        trees = {"base": str(Path(args.base).resolve()), **trees}
+    runs = {(name, kind): [] for name in trees for kind in ("cold", "warm")}
+    command = {name: [] for name in trees}
+    bare = []
+    work = Path(tempfile.mkdtemp(prefix="diffhull-cli-bench-"))
+    flags = ["--no-closure"] if args.no_closure else []
+    for r in range(args.rounds):
+        for i, (name, repo) in enumerate(trees.items()):
+            cache = str(work / f"cache-{r}-{i}")
+            runs[name, "cold"].append(_stages(repo, cache, args.no_closure))
+            runs[name, "warm"].append(_stages(repo, cache, args.no_closure))
+            env = dict(os.environ, DIFFHULL_CACHE_DIR=cache, PYTHONPATH=repo)
+            cli = [sys.executable, "-c", "import sys; from diffhull._cli import main; sys.exit(main())",
+                   "design", "--out", str(work / "out"), *flags]
+            bare.append(_wall([sys.executable, "-c", BARE], env))
+            command[name].append(_wall(cli, env))
+        print(f"round {r + 1}: bare {bare[-1]:.2f} s, warm command "
+              + ", ".join(f"{n} {command[n][-1]:.2f} s" for n in trees), flush=True)
+    stages = list(dict.fromkeys(k for v in runs.values() for t in v for k in t))
+    cols = list(runs)
+    print("\nmedian of", args.rounds, "rounds, seconds (one process each; the design with its beside-thread)")
+    print(f"{'stage':<14}" + "".join(f"{n[:14] + ' ' + k:>22}" for n, k in cols))
+    for s in stages:
+        print(f"{s:<14}" + "".join(
+            f"{statistics.median(t.get(s, float('nan')) for t in runs[c]):>22.2f}" for c in cols))
+    b = statistics.median(bare)
+    print(f"\nbare start-up ({BARE!r}): {b:.2f} s")
+    for n in trees:
+        c = statistics.median(command[n])
+        print(f"warm 'diffhull design', {n}: {c:.2f} s = {c / b:.2f} x the bare start-up")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--one", action="store_true", help="one process's stages, as JSON")
+    ap.add_argument("--repo", default=str(HERE.parents[1]))
+    ap.add_argument("--base", help="another checkout to compare with")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--no-closure", action="store_true")
+    ap.add_argument("--sequential", action="store_true", help="no background thread beside the design")
+    args = ap.parse_args()
+    one(args) if args.one else compare(args)
+
+
+if __name__ == "__main__":
+    main()
