@@ -71,7 +71,7 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     ax = fig.add_subplot(gs[1, :2])
     levels = default_waterlines(hull)
     levels = levels[levels < float(np.max(deck[:, 2]))]
-    yb = half_breadths(s, v, levels)
+    yb = half_breadths(s, v, levels, n_samples=201)  # bracketed, then Newton to round-off
     xb = surface_points(s, 0 * v, v)[:, 0]
     for k, z in enumerate(levels):
         style = dict(color="c", lw=1.5) if np.isclose(z, T) else dict(color="0.4", lw=0.7)
@@ -279,7 +279,7 @@ def _hull_view(ax, skin, azimuth: float, elevation: float):
     return flat[:, 0].min(), flat[:, 0].max(), flat[:, 1].min(), flat[:, 1].max()
 
 
-def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 40, n_v: int = 140):
+def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 32, n_v: int = 110):
     """The hull as a rendered solid (both sides, deck, transom), in a three-quarter bow
     view from above and a three-quarter stern view from below: orthographic, equal
     scales, the design waterline (dark blue) dividing the bottom (red) from the topsides,
