@@ -19,7 +19,7 @@ michell = dh.resistance.michell
 
 
 def speed(fn, length=L):
-    return fn * math.sqrt(G * length)
+    return np.asarray(fn) * math.sqrt(G * length)
 
 
 # ---------------------------------------------------------------------------------------
@@ -74,14 +74,82 @@ def _batched(surface, draught, **kw):
     return jax.jit(jax.vmap(lambda u: michell(surface, u, draught=draught, **kw)))
 
 
-def test_wigley_matches_independent_closed_form_quadrature(wigley):
-    fns = np.array([0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.8, 1.0])
-    us = fns * math.sqrt(G * L)
-    ours = np.array([float(michell(wigley, u, draught=T)) for u in us])
-    ref = np.array([wigley_rw_scipy(u) for u in us])
-    rel = ours / ref - 1
+@pytest.fixture(scope="module")
+def wigley_scipy():
+    fns = np.array([0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.8, 1.0])
+    return fns, np.array([wigley_rw_scipy(speed(fn)) for fn in fns])
+
+
+def test_wigley_matches_independent_closed_form_quadrature(wigley, wigley_scipy):
+    fns, ref = wigley_scipy
+    curve = dh.resistance.michell_curve(wigley, speed(fns), draught=T, accuracy="high")
+    rel = np.asarray(curve.resistance) / ref - 1
     # measured max |rel| 7.7e-9 (Fn 0.1-2.0); the residual is the lambda tail model
     assert np.max(np.abs(rel)) < 2e-8, dict(zip(fns, rel))
+
+
+def test_wigley_default_accuracy_against_independent_quadrature(wigley, wigley_scipy):
+    fns, ref = wigley_scipy
+    ours = np.array([float(michell(wigley, u, draught=T)) for u in speed(fns)])
+    rel = ours / ref - 1
+    # measured max |rel| 8e-7 (Fn 0.15-1.0); the docstring promises 1e-4
+    assert np.max(np.abs(rel)) < 5e-6, dict(zip(fns, rel))
+
+
+def test_default_within_1e_4_of_high_on_the_wigley_curve_and_presets(wigley, preset_hull):
+    """The default quadrature's contract (Fn 0.15-1.0), on the 21-speed Wigley curve of
+    benchmarks/ and on both presets."""
+    fns = np.linspace(0.2, 1.0, 21)
+    high = dh.resistance.michell_curve(wigley, speed(fns), draught=T, accuracy="high").resistance
+    default = dh.resistance.michell_curve(wigley, speed(fns), draught=T).resistance
+    assert np.max(np.abs(np.asarray(default) / np.asarray(high) - 1)) < 1e-5  # measured 2.4e-6
+    cp = preset_hull.surface.control_points
+    length = float(cp[0, -1, 0] - cp[0, 0, 0])
+    us = speed(np.array([0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]), length)
+    high = dh.resistance.michell_curve(preset_hull, us, accuracy="high").resistance
+    default = dh.resistance.michell_curve(preset_hull, us).resistance
+    rel = np.asarray(default) / np.asarray(high) - 1
+    assert np.max(np.abs(rel)) < 1e-4, rel  # measured 1.6e-5 (patrol boat), 5.8e-5 (sailing ship)
+
+
+def test_curve_equals_single_speeds_and_its_gradient(wigley):
+    us = speed(np.array([0.18, 0.35, 0.7, 1.1]))
+    curve = dh.resistance.michell_curve(wigley, us, draught=T)
+    single = np.array([float(michell(wigley, u, draught=T)) for u in us])
+    np.testing.assert_allclose(np.asarray(curve.resistance), single, rtol=1e-12)
+    area = float(dh.hydrostatics(wigley, T).wetted_area)
+    assert float(curve.wetted_area) == pytest.approx(area, rel=1e-14)
+    np.testing.assert_allclose(np.asarray(curve.cw), single / (0.5 * RHO * us**2 * area), rtol=1e-12)
+    np.testing.assert_array_equal(np.asarray(curve.speed), us)
+
+    def total(cp):
+        return jnp.sum(dh.resistance.michell_curve(_with_net(wigley, cp), us[:2], draught=T).resistance)
+
+    grad = np.asarray(jax.grad(total)(wigley.control_points))
+    one = jax.jit(jax.grad(lambda cp, u: michell(_with_net(wigley, cp), u, draught=T)))
+    loop = sum(np.asarray(one(wigley.control_points, u)) for u in us[:2])
+    np.testing.assert_allclose(grad, loop, rtol=1e-10, atol=1e-12 * np.max(np.abs(loop)))
+
+
+def test_filon_weights_and_cis_against_scipy_and_numpy():
+    """The Filon weights ∫ l_j(s) e^{ibs} ds on both sides of the series/recurrence
+    switch, against a dense Gauss rule; the range-reduced cos/sin against NumPy."""
+    for n in (4, 8, 12):
+        sx = np.polynomial.legendre.leggauss(n)[0]
+        bs = np.array([0.0, 1e-3, 0.7, 2.9, 3.3, 3.5, 4.8, 5.0, 9.0, 41.0, -2.0, -17.0])
+        wr, wi = (np.asarray(a) for a in michell_module._filon_weights(jnp.asarray(bs), n))
+        # oracle: a 160-node Gauss–Legendre rule, exact for l_j times the Taylor polynomial
+        # of e^{ibs} to degree 307, whose remainder at |b| ≤ 41 is far below rounding
+        s, w = np.polynomial.legendre.leggauss(160)
+        lj = np.stack([np.prod((s[:, None] - np.delete(sx, j)) / (sx[j] - np.delete(sx, j)), -1)
+                       for j in range(n)], -1)  # (160, n): l_j at the dense nodes
+        re = np.einsum("k,kj,ik->ij", w, lj, np.cos(np.outer(bs, s)))
+        im = np.einsum("k,kj,ik->ij", w, lj, np.sin(np.outer(bs, s)))
+        np.testing.assert_allclose(wr, re, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(wi, im, rtol=0, atol=1e-12)
+    x = np.concatenate([np.linspace(-20, 20, 20001), np.linspace(600, 1000, 4001)])
+    c, s = (np.asarray(a) for a in michell_module._cis(jnp.asarray(x)))
+    assert np.max(np.abs(c - np.cos(x))) < 2e-15 and np.max(np.abs(s - np.sin(x))) < 2e-15
 
 
 # ---------------------------------------------------------------------------------------
@@ -180,13 +248,13 @@ def test_vmap_equals_loop(wigley):
 
 def test_jit_does_not_retrace_across_speeds(wigley, monkeypatch):
     calls = []
-    inner = michell_module._moments
+    inner = michell_module._filon_weights
 
     def counting(*args):
         calls.append(1)
         return inner(*args)
 
-    monkeypatch.setattr(michell_module, "_moments", counting)
+    monkeypatch.setattr(michell_module, "_filon_weights", counting)
     michell(wigley, speed(0.3), draught=T)
     before = len(calls)
     michell(wigley, speed(0.31), draught=T)
@@ -209,12 +277,20 @@ def test_draught_required_for_bare_surface(wigley):
         michell(np.zeros((3, 3, 3)), 2.0, draught=T)
     with pytest.raises(ValueError, match="lambda_panels"):
         michell(wigley, 2.0, draught=T, lambda_panels=0)
+    with pytest.raises(ValueError, match="n_kappa must be a non-negative int, got -1"):
+        michell(wigley, 2.0, draught=T, n_kappa=-1)
+    with pytest.raises(ValueError, match="accuracy must be one of 'default', 'high', got 'low'"):
+        michell(wigley, 2.0, draught=T, accuracy="low")
+    with pytest.raises(ValueError, match=r"speeds must be a non-empty 1-D array .* shape \(2, 2\)"):
+        dh.resistance.michell_curve(wigley, np.ones((2, 2)), draught=T)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
 def test_non_positive_speed_raises(wigley, bad):
     with pytest.raises(RuntimeError, match="speed must be finite and positive"):
         michell(wigley, bad, draught=T)
+    with pytest.raises(RuntimeError, match="michell_curve: speed must be finite and positive"):
+        dh.resistance.michell_curve(wigley, np.array([2.0, bad]), draught=T)
 
 
 def test_non_planar_stations_raise(wigley):
@@ -236,7 +312,9 @@ def test_patrol_boat(patrol_hull):
     us = [speed(fn, length) for fn in (0.2, 0.4, 0.8)]
     rw = np.array([float(michell(hull, u)) for u in us])  # draught from the hull
     assert np.all(np.isfinite(rw)) and np.all(rw > 0)
-    assert float(michell(surface, us[1], draught=draught)) == rw[1]
+    assert float(michell(hull, us[1], draught=draught)) == rw[1]
+    # a bare surface takes the traced-knot basis, a Hull its static fit knots
+    assert float(michell(surface, us[1], draught=draught)) == pytest.approx(rw[1], rel=1e-13)
 
     def f(cp):
         return michell(_with_net(surface, cp), us[1], draught=draught)
@@ -347,8 +425,12 @@ def test_multispan_hull_cut_inside_a_span_matches_independent_quadrature():
     cp, ku, kv, p = _multispan_net()
     surface = dh.BSplineSurface(cp, ku, kv, p, p)
     fns = [0.25, 0.4, 0.7]
-    ours = np.array([float(michell(surface, speed(f, MS_L), draught=MS_T)) for f in fns])
-    ref = np.array([multispan_rw_scipy(speed(f, MS_L)) for f in fns])
-    rel = ours / ref - 1
+    us = speed(np.array(fns), MS_L)
+    ref = np.array([multispan_rw_scipy(u) for u in us])
+    high = np.asarray(dh.resistance.michell_curve(surface, us, draught=MS_T, accuracy="high").resistance)
+    rel = high / ref - 1
     # measured 2.5e-10, -2.1e-9, -6.5e-9: the residual is our λ tail model, as for Wigley
     assert np.max(np.abs(rel)) < 3e-8, dict(zip(fns, rel))
+    default = np.asarray(dh.resistance.michell_curve(surface, us, draught=MS_T).resistance)
+    rel = default / ref - 1
+    assert np.max(np.abs(rel)) < 1e-4, dict(zip(fns, rel))

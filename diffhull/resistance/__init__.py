@@ -11,4 +11,9 @@ from ._holtrop import (
     holtrop_mennen as holtrop_mennen,
     holtrop_mennen_of as holtrop_mennen_of,
 )
-from ._michell import michell as michell
+from ._michell import (
+    MICHELL_ACCURACY as MICHELL_ACCURACY,
+    MichellCurve as MichellCurve,
+    michell as michell,
+    michell_curve as michell_curve,
+)
