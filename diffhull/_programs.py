@@ -18,6 +18,7 @@ import hashlib
 import importlib
 import json
 import os
+import sys
 import tempfile
 import threading
 from pathlib import Path
@@ -114,6 +115,10 @@ def _key(name: str, args, dyn, static) -> str:
             "source": _source_hash(),
             "jax": jax.__version__,
             "jaxlib": jaxlib.__version__,
+            "libraries": {  # what the traced code is built from, besides JAX and diffhull
+                name: getattr(sys.modules.get(name), "__version__", None)
+                for name in ("equinox", "optimistix", "lineax", "numpy")
+            },
             "x64": bool(jax.config.jax_enable_x64),
             "platform": device.platform,
             "device": device.device_kind,
