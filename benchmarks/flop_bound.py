@@ -4,13 +4,15 @@
 
 XLA's own count (`compiled.cost_analysis()["flops"]`) of the design program, default
 options. XLA counts a while loop's body once, whatever its trip count, so the fit's
-sweeps are counted from two programs: ``fit_iterations=0`` (no sweep loop: the final
-least squares and projection, and every other stage) and ``fit_iterations=1`` (the one
-sweep inlined); a design with N sweeps is ``F(0) + N·(F(1) − F(0))``. The root finders'
-bounded loops are counted once too, so the total is a lower bound. Then, side by side in
-this process: the rate of a 2000 × 2000 float64 matrix product (the most this machine's
-cores do) and of a vmapped batch of designs; and what the count allows at the matrix
-product's rate: the largest possible hulls per second, and the shortest single design.
+Newton iterations are counted from two programs: the design with ``fit_iterations=1``
+(every stage, the fit's start and one iteration) and one iteration alone (`_fit._step`,
+vmapped over the design's stations); a design whose stations' fits run N iterations (a
+vmapped batch runs as many as its slowest station needs: the largest of
+``fits.iterations``) is ``F(design, 1) + (N − 1)·F(step)``. The root finders' bounded
+loops are counted once too, so the total is a lower bound. Then, side by side in this
+process: the rate of a 2000 × 2000 float64 matrix product (the most this machine's cores
+do) and of a vmapped batch of designs; and what the count allows at the matrix product's
+rate: the largest possible hulls per second, and the shortest single design.
 """
 
 from __future__ import annotations
@@ -22,11 +24,14 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from _timing import best, copies
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import diffhull as dh  # noqa: E402
+from diffhull import _fit  # noqa: E402
+from diffhull._bspline import SpanPolynomials, clamped_uniform_knots  # noqa: E402
 
 
 def _flops(fn, *args) -> float:
@@ -45,12 +50,24 @@ def main():
         opts = dataclasses.replace(o, fit_iterations=n)
         return lambda q: dh.design(q, opts, throw=False).surface.control_points
 
-    f0, f1 = _flops(design_with(0), p), _flops(design_with(1), p)
-    sweep = f1 - f0
-    per_hull = f0 + o.fit_iterations * sweep
-    print(f"{args.preset}, DesignOptions() defaults: one sweep of the fit {sweep / 1e6:.3f} Mflop "
-          f"({sweep / o.n_stations / 1e3:.1f} kflop per station), the rest {f0 / 1e6:.3f} Mflop; "
-          f"a design with {o.fit_iterations} sweeps {per_hull / 1e6:.1f} Mflop")  # fmt: skip
+    hull = dh.design(p, o, throw=False)
+    st = hull.stations
+    spline = SpanPolynomials(clamped_uniform_knots(o.n_ctrl, o.fit_degree), o.fit_degree)
+
+    def states(points, d0, d1, straight):
+        data = _fit._station_data(points, d0, d1, straight, o.fit_anchor)
+        return data, _fit._initial_state(data, spline, o.projection_steps)
+
+    data, state = jax.vmap(states)(st.points, st.tangent_keel, st.tangent_deck, st.straight)
+    step = _flops(jax.vmap(lambda d, s: _fit._step(spline, d, s)), data, state)
+    f1 = _flops(design_with(1), p)
+    iterations = np.asarray(hull.fits.iterations)
+    n_iter = int(iterations.max())
+    per_hull = f1 + (n_iter - 1) * step
+    print(f"{args.preset}, DesignOptions() defaults: one Newton iteration of the fit {step / 1e6:.3f} Mflop "
+          f"({step / o.n_stations / 1e3:.1f} kflop per station), the design with one iteration "
+          f"{f1 / 1e6:.3f} Mflop; iterations per station {np.bincount(iterations).tolist()} (count of "
+          f"stations needing 0, 1, ...); a design ({n_iter} iterations) {per_hull / 1e6:.1f} Mflop")  # fmt: skip
 
     a = jnp.ones((2000, 2000))
     matmul = jax.jit(lambda a: a @ a)

@@ -168,11 +168,15 @@ def _to_ctrl(z, q0, qn, d0, d1):
 def _mt(v, d0, d1):
     """``Mᵀ`` of `_to_ctrl` on the last two axes ``(n, 2)`` of ``v``: row vectors in the
     control points' coordinates to row vectors in ``z``."""
-    n = v.shape[-2]
-    lead = v.shape[:-2]
+    return _mt_inner(v[..., 1:-1, :], d0, d1)
+
+
+def _mt_inner(v, d0, d1):
+    """`_mt` for rows of the unknown control points ``P_1 … P_{N−1}`` only."""
+    k = v.shape[-2]
     return jnp.concatenate(
-        [(v[..., 1, :] @ d0)[..., None], -(v[..., n - 2, :] @ d1)[..., None],
-         v[..., 2 : n - 2, :].reshape(lead + (2 * (n - 4),))], -1)  # fmt: skip
+        [(v[..., 0, :] @ d0)[..., None], -(v[..., k - 1, :] @ d1)[..., None],
+         v[..., 1 : k - 1, :].reshape(v.shape[:-2] + (2 * (k - 2),))], -1)  # fmt: skip
 
 
 class _Anchored(eqx.Module):
@@ -191,14 +195,6 @@ def _free(m):
     return (jnp.arange(m) > 0) & (jnp.arange(m) < m - 1)
 
 
-def _energy(z, t, data: _Anchored, spline: SpanPolynomials):
-    """``E(z, t) = Σ|C(t_k; P(z)) − Q_k|² + μ·Σ(t_k − s_k)²``."""
-    ctrl = _to_ctrl(z, data.points[0], data.points[-1], data.d0, data.d1)
-    (c,) = spline.curve_components(ctrl, t)
-    r2 = sum((a - data.points[:, d]) ** 2 for d, a in enumerate(c))
-    return jnp.sum(r2) + data.mu * jnp.sum((t - data.s) ** 2)
-
-
 def _gradient(z, t, data: _Anchored, spline: SpanPolynomials):
     """``½∇E``: ``g_z = Mᵀ Aᵀ R`` and ``g_t,k = C'(t_k)·r_k + μ (t_k − s_k)`` (zero at the held
     end samples), with ``R`` the residuals ``r_k = C(t_k) − Q_k`` and ``A`` the basis matrix."""
@@ -209,28 +205,40 @@ def _gradient(z, t, data: _Anchored, spline: SpanPolynomials):
     return _mt(a.T @ r, data.d0, data.d1), jnp.where(_free(t.shape[0]), g_t, 0.0)
 
 
-def _hessian(z, t, data: _Anchored, spline: SpanPolynomials):
-    """The blocks of ``½∇²E`` (exact Newton, not Gauss–Newton), with the held end samples'
-    rows replaced by the identity: ``H_zz = Mᵀ(G ⊗ I₂)M`` (``G = AᵀA``; E is quadratic in
-    the control points), per sample ``h_k = |C'_k|² + r_k·C''_k + μ`` and the column
-    ``Z_k = Mᵀ vec(a'_k r_kᵀ + a_k C'_kᵀ)`` of ``∂²E/∂z∂t_k``, each ``t_k`` touching only its
-    own residual. Also the Gauss–Newton part of the diagonal (for the damping) and ``½∇E``."""
+def _local(z, t, data: _Anchored, spline: SpanPolynomials):
+    """E and the blocks of ``½∇²E`` and ``½∇E`` at ``(z, t)``, from one basis evaluation.
+
+    Exact Newton, not Gauss–Newton: ``H_zz = Mᵀ(G ⊗ I₂)M`` (``G = AᵀA``; E is quadratic
+    in the control points), per sample ``h_k = |C'_k|² + r_k·C''_k + μ`` and the column
+    ``Z_k = Mᵀ vec(a'_k r_kᵀ + a_k C'_kᵀ)`` of ``∂²E/∂z∂t_k`` (each ``t_k`` touches only its
+    own residual ``r_k = C(t_k) − Q_k``), with the held end samples' rows replaced by the
+    identity; also the Gauss–Newton part ``|C'_k|² + μ`` of ``h_k`` (for the damping), and
+    the gradient ``g_z = Mᵀ Aᵀ R``, ``g_t,k = C'_k·r_k + μ (t_k − s_k)``. Only the rows of
+    ``G`` of the unknown control points ``P_1 … P_{N−1}`` are formed."""
     d0, d1 = data.d0, data.d1
     ctrl = _to_ctrl(z, data.points[0], data.points[-1], d0, d1)
     a, a1, a2 = spline.basis(t, (0, 1, 2))
     r = a @ ctrl - data.points
     c1, c2 = a1 @ ctrl, a2 @ ctrl
     free = _free(t.shape[0])
-    g = a.T @ a
+    anchor = t - data.s
+    energy = jnp.sum(r * r) + data.mu * jnp.sum(anchor * anchor)
+    inner = a[:, 1:-1]
+    g = inner.T @ inner
     g4 = g[:, None, :, None] * jnp.eye(2, dtype=g.dtype)[None, :, None, :]
-    h_zz = _mt(jnp.moveaxis(_mt(g4, d0, d1), -1, 0), d0, d1)
-    zk = _mt(a1[:, :, None] * r[:, None, :] + a[:, :, None] * c1[:, None, :], d0, d1)
+    h_zz = _mt_inner(jnp.moveaxis(_mt_inner(g4, d0, d1), -1, 0), d0, d1)
+    n = a.shape[-1]
+    zk = jnp.concatenate(
+        [(a1[:, 1] * (r @ d0) + a[:, 1] * (c1 @ d0))[:, None],
+         -(a1[:, n - 2] * (r @ d1) + a[:, n - 2] * (c1 @ d1))[:, None],
+         (a1[:, 2:-2, None] * r[:, None, :] + a[:, 2:-2, None] * c1[:, None, :]).reshape(t.shape[0], 2 * (n - 4))],
+        -1)  # fmt: skip
     zk = jnp.where(free[:, None], zk, 0.0)
     speed2 = jnp.sum(c1 * c1, -1) + data.mu
     h_t = jnp.where(free, speed2 + jnp.sum(r * c2, -1), 1.0)
     gn_t = jnp.where(free, speed2, 1.0)
-    g_t = jnp.where(free, jnp.sum(c1 * r, -1) + data.mu * (t - data.s), 0.0)
-    return (h_zz, zk, h_t, jnp.diagonal(h_zz), gn_t), (_mt(a.T @ r, d0, d1), g_t)
+    g_t = jnp.where(free, jnp.sum(c1 * r, -1) + data.mu * anchor, 0.0)
+    return energy, (h_zz, zk, h_t, gn_t, _mt(a.T @ r, d0, d1), g_t)
 
 
 def _schur_factor(h_zz, zk, h_t):
@@ -316,38 +324,48 @@ def _start(data: _Anchored, spline: SpanPolynomials, steps: int):
     return jnp.concatenate([jnp.stack([alpha, gamma]), p[2:-2].reshape(-1)]), t
 
 
+def _initial_state(data: _Anchored, spline: SpanPolynomials, steps: int):
+    """`_newton`'s state at `_start`: ``(z, t, E, blocks, λ, iterations, converged)``."""
+    z, t = _start(data, spline, steps)
+    e, blocks = _local(z, t, data, spline)
+    return z, t, e, blocks, jnp.asarray(1e-6, z.dtype), jnp.asarray(0), jnp.asarray(False)
+
+
+def _step(spline: SpanPolynomials, data: _Anchored, state):
+    """One iteration of `_newton`: solve the damped system at the current point, evaluate
+    E and the blocks at the trial point (`_local`), keep whichever is accepted."""
+    z, t, e, blocks, lam, it, _ = state
+    h_zz, zk, h_t, gn_t, g_z, g_t = blocks
+    h_t = h_t + lam * gn_t
+    chol = _schur_factor(h_zz + lam * jnp.diag(jnp.diagonal(h_zz)), zk, h_t)
+    dz, dt = _schur_solve(chol, zk, h_t, -g_z, -g_t)
+    z1, t1 = z + dz, t + dt
+    e1, blocks1 = _local(z1, t1, data, spline)
+    ok = jnp.isfinite(e1) & (e1 <= e * (1 + 1e-12))  # a rise at rounding level is no rise
+    small = (jnp.max(jnp.abs(dz)) <= FIT_RTOL * data.length) & (jnp.max(jnp.abs(dt)) <= FIT_RTOL)
+    z, t, e, blocks = jax.tree_util.tree_map(
+        lambda x, y: jnp.where(ok, x, y), (z1, t1, e1, blocks1), (z, t, e, blocks))
+    lam = jnp.where(ok, jnp.maximum(0.01 * lam, 1e-15), jnp.maximum(10.0 * lam, 1e-2))
+    return z, t, e, blocks, lam, it + 1, small & (state[4] <= 1.0)
+
+
 def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
     """Damped Newton (Levenberg–Marquardt) on the joint unknowns ``(z, t)`` from `_start`:
-    ``(H + λD) δ = −½∇E`` with the exact Hessian H (`_hessian`) and D its Gauss–Newton
+    ``(H + λD) δ = −½∇E`` with the exact Hessian H (`_local`) and D its Gauss–Newton
     diagonal, the ``t_k`` eliminated per sample (`_schur_factor`, `_schur_solve`). A step
     is taken when it does not raise E (beyond rounding), then λ ← λ/100; else, or when the
     system is not positive definite, the step is refused and λ ← max(10λ, 10⁻²). λ starts
     at 10⁻⁶. Stops on `FIT_RTOL`, or after ``max_iter`` systems. Returns ``z``, ``t``,
     whether it converged and the number of systems solved."""
-    z, t = _start(data, spline, steps)
-    tol_z = FIT_RTOL * data.length
-    state = (z, t, _energy(z, t, data, spline), jnp.asarray(1e-6, z.dtype), jnp.asarray(0), jnp.asarray(False))
+    state = _initial_state(data, spline, steps)
+    z, t = state[:2]
+    if max_iter == 0:
+        return z, t, state[6], state[5]
 
     def cond(state):
-        return (~state[5]) & (state[4] < max_iter)
+        return (~state[6]) & (state[5] < max_iter)
 
-    def body(state):
-        z, t, e, lam, it, _ = state
-        (h_zz, zk, h_t, dz_diag, gn_t), (g_z, g_t) = _hessian(z, t, data, spline)
-        h_t = h_t + lam * gn_t
-        chol = _schur_factor(h_zz + lam * jnp.diag(dz_diag), zk, h_t)
-        dz, dt = _schur_solve(chol, zk, h_t, -g_z, -g_t)
-        z1, t1 = z + dz, t + dt
-        e1 = _energy(z1, t1, data, spline)
-        ok = jnp.isfinite(e1) & (e1 <= e * (1 + 1e-12))  # a rise at rounding level is no rise
-        small = (jnp.max(jnp.abs(dz)) <= tol_z) & (jnp.max(jnp.abs(dt)) <= FIT_RTOL) & (lam <= 1.0)
-        z, t, e = (jnp.where(ok, a, b) for a, b in ((z1, z), (t1, t), (e1, e)))
-        lam = jnp.where(ok, jnp.maximum(0.01 * lam, 1e-15), jnp.maximum(10.0 * lam, 1e-2))
-        return z, t, e, lam, it + 1, small
-
-    if max_iter == 0:
-        return z, t, state[5], state[4]
-    z, t, _, _, it, done = jax.lax.while_loop(cond, body, state)
+    z, t, _, _, _, it, done = jax.lax.while_loop(cond, lambda st: _step(spline, data, st), state)
     return z, t, done, it
 
 
@@ -369,11 +387,20 @@ def _anchored_fit_jvp(spline, max_iter, steps, primals, tangents):
     factors, so the reverse pass is the transposed solve."""
     (data,), (d_data,) = primals, tangents
     z, t, info = _anchored_fit(spline, max_iter, steps, data)
-    (h_zz, zk, h_t, _, _), _ = _hessian(z, t, data, spline)
+    _, (h_zz, zk, h_t, *_) = _local(z, t, data, spline)
     chol = _schur_factor(h_zz, zk, h_t)
     _, (dg_z, dg_t) = jax.jvp(lambda d: _gradient(z, t, d, spline), (data,), (d_data,))
     dz, dt = _schur_solve(chol, zk, h_t, -dg_z, -dg_t)
     return (z, t, info), (dz, dt, jnp.zeros_like(info))
+
+
+def _station_data(points, d0, d1, straight, anchor: float) -> _Anchored:
+    """The anchored objective of one station (`fit_station`): anchors ``s`` centripetal
+    (chord length if ``straight``), ``μ = (anchor·L)²`` with ``L`` the sample polygon's
+    length."""
+    s = jnp.where(straight, centripetal(points, exponent=1.0), centripetal(points))
+    length = jnp.sum(jnp.sqrt(jnp.sum(jnp.diff(points, axis=0) ** 2, -1)))
+    return _Anchored(points, d0, d1, s, (anchor * length) ** 2, length)
 
 
 def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: DesignOptions):
@@ -401,11 +428,7 @@ def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: Desi
     Returns the control points, foot-point parameters, distances, a convergence flag and
     the number of Newton systems solved.
     """
-    t_chord = centripetal(points, exponent=1.0)
-    s = jnp.where(straight, t_chord, centripetal(points))
-    length = jnp.sum(jnp.sqrt(jnp.sum(jnp.diff(points, axis=0) ** 2, -1)))
-    mu = (options.fit_anchor * length) ** 2
-    data = _Anchored(points, d0, d1, s, mu, length)
+    data = _station_data(points, d0, d1, straight, options.fit_anchor)
     z, t, info = _anchored_fit(spline, options.fit_iterations, options.projection_steps, data)
     ctrl = _to_ctrl(z, points[0], points[-1], d0, d1)
     t = _project(t, points, ctrl, spline, options.projection_steps)

@@ -43,7 +43,7 @@ def test_closure_on_randomised_designs():
 
 
 SMALL = dh.DesignOptions(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6,
-                         fit_iterations=3, tolerance=1.0, closure=True)
+                         tolerance=1.0, closure=True)
 
 
 @pytest.mark.parametrize("case", ["converges", "too_few_steps", "nan_input"])

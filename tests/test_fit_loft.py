@@ -233,3 +233,117 @@ def test_foot_point_derivative_matches_finite_differences_of_converged_projectio
     # no influence of the start parameters
     gt = jax.grad(lambda t: jnp.sum(_project(t, jnp.asarray(pts), jnp.asarray(ctrl), sp, 3)))(jnp.asarray(t0))
     assert np.all(np.asarray(gt) == 0)
+
+
+def _station_case(seed=0, m=40):
+    """A noisy sampled curve with imposed end tangents, like a station's samples."""
+    rng = np.random.default_rng(seed)
+    u = np.linspace(0, 1, m)
+    pts = np.stack([1.2 * np.sin(2.2 * u) + 0.1 * u, 1.5 * u**1.5 - 0.3 * u], -1)
+    pts[1:-1] += 0.004 * rng.standard_normal((m - 2, 2))
+    d0 = np.array([np.cos(0.3), np.sin(0.3)])
+    d1 = np.array([np.cos(-0.4), np.sin(-0.4)])
+    return [jnp.asarray(x) for x in (pts, d0, d1)]
+
+
+def _fit_one(pts, d0, d1, options):
+    from diffhull._bspline import SpanPolynomials, clamped_uniform_knots
+    from diffhull._fit import fit_station
+
+    sp = SpanPolynomials(clamped_uniform_knots(options.n_ctrl, options.fit_degree), options.fit_degree)
+    return fit_station(pts, d0, d1, jnp.asarray(False), sp, options)
+
+
+def test_anchored_fit_is_the_minimiser_scipy_finds():
+    """The fitted control points minimise E(P, t) = Σ|C(t_k) − Q_k|² + (w·L)² Σ(t_k − s_k)²:
+    SciPy's Levenberg–Marquardt (MINPACK) on the joint unknowns, with SciPy's B-splines and
+    its own finite-difference Jacobian, from the centripetal start, lands on the same curve;
+    and at ours the gradient of E (SciPy B-spline derivatives) vanishes."""
+    from scipy.optimize import least_squares
+
+    from diffhull._bspline import SpanPolynomials
+    from diffhull._fit import _Anchored, _anchored_fit, centripetal
+
+    opts = dh.DesignOptions(n_ctrl=8)
+    pts, d0, d1 = _station_case()
+    ctrl, _, _, converged, iterations = _fit_one(pts, d0, d1, opts)
+    assert bool(converged) and 2 <= int(iterations) <= opts.fit_iterations
+    p, q0, qn, a0, a1 = (np.asarray(x) for x in (pts, pts[0], pts[-1], d0, d1))
+    m, n = p.shape[0], opts.n_ctrl
+    knots = np.concatenate([np.zeros(3), np.linspace(0, 1, n - 2), np.ones(3)])
+    s = np.asarray(centripetal(pts))
+    mu = (opts.fit_anchor * np.sum(np.linalg.norm(np.diff(p, axis=0), axis=-1))) ** 2
+
+    def unpack(x):
+        c = np.concatenate([[q0, q0 + x[0] * a0], x[2 : 2 * n - 6].reshape(-1, 2), [qn - x[1] * a1, qn]])
+        return c, np.concatenate([[0.0], x[2 * n - 6 :], [1.0]])
+
+    def residual(x):
+        c, t = unpack(x)
+        return np.concatenate([(BSpline(knots, c, 3)(t) - p).ravel(), np.sqrt(mu) * (t[1:-1] - s[1:-1])])
+
+    c0 = np.asarray(ctrl)
+    alpha, gamma = (c0[1] - q0) @ a0, (qn - c0[-2]) @ a1
+    start = np.concatenate([[0.3, 0.3], np.linspace(q0, qn, n)[2:-2].ravel(), s[1:-1]])
+    sol = least_squares(residual, start, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    np.testing.assert_allclose(unpack(sol.x)[0], c0, rtol=0, atol=1e-6)
+    # gradient of E at our (z, t): E's derivatives by SciPy's B-spline (and derivative) evaluation
+    data = _Anchored(pts, d0, d1, jnp.asarray(s), jnp.asarray(mu), jnp.asarray(1.0))
+    _, t_ours, _ = _anchored_fit(SpanPolynomials(knots, 3), opts.fit_iterations, opts.projection_steps, data)
+    x = np.concatenate([[alpha, gamma], c0[2:-2].ravel(), np.asarray(t_ours)[1:-1]])
+    c, t = unpack(x)
+    r = BSpline(knots, c, 3)(t) - p
+    g_t = np.sum(BSpline(knots, c, 3).derivative()(t) * r, -1)[1:-1] + mu * (t - s)[1:-1]
+    basis_rows = BSpline(knots, np.eye(n), 3)(t)  # (m, n)
+    g_p = basis_rows.T @ r  # ∂(½E)/∂P
+    g_z = np.concatenate([[g_p[1] @ a0, -g_p[-2] @ a1], g_p[2:-2].ravel()])
+    assert np.max(np.abs(g_t)) < 1e-12 and np.max(np.abs(g_z)) < 1e-12
+    assert sol.cost * 2 >= np.sum(residual(x) ** 2) * (1 - 1e-12)  # none lower than ours
+
+
+@pytest.mark.parametrize("n_ctrl", [6, 9])
+def test_anchored_fit_derivative_matches_finite_differences(n_ctrl):
+    """The fit's derivative (implicit function theorem at the minimiser, `_fit._anchored_fit`,
+    then the foot points' implicit derivative) against central differences of converged fits,
+    in a random direction of (samples, d0, d1) at once, for the control points and the
+    distances; the reverse mode against the forward: ⟨c, J v⟩ = ⟨Jᵀc, v⟩."""
+    opts = dh.DesignOptions(n_ctrl=n_ctrl)
+    x = _station_case(1)
+    rng = np.random.default_rng(2)
+    v = [jnp.asarray(rng.standard_normal(a.shape)) for a in x]
+
+    def f(*a):
+        ctrl, _, dist, *_ = _fit_one(*a, opts)
+        return ctrl, dist
+
+    h = 1e-6
+    plus, minus = f(*[a + h * d for a, d in zip(x, v)]), f(*[a - h * d for a, d in zip(x, v)])
+    y, jv = jax.jvp(f, tuple(x), tuple(v))
+    for got, hi, lo in zip(jv, plus, minus):
+        fd = (np.asarray(hi) - np.asarray(lo)) / (2 * h)
+        scale = np.max(np.abs(fd))
+        assert scale > 1e-4
+        np.testing.assert_allclose(np.asarray(got), fd, rtol=0, atol=1e-6 * scale)
+    c = [jnp.asarray(rng.standard_normal(a.shape)) for a in y]
+    jt = jax.vjp(f, *x)[1](tuple(c))
+    lhs = sum(float(jnp.sum(a * b)) for a, b in zip(c, jv))
+    rhs = sum(float(jnp.sum(a * b)) for a, b in zip(jt, v))
+    assert abs(lhs - rhs) <= 1e-11 * abs(lhs)
+
+
+def test_fit_is_well_defined_and_reports_non_convergence(preset_hull):
+    """Every preset station converges within the default bound, and four times the bound
+    changes no control point by 1 µm; a bound too small to converge is reported
+    (`converged`, then `within_tolerance` fails and the design's status says so)."""
+    from diffhull._fit import fit_stations
+
+    st, o = preset_hull.stations, dh.DesignOptions()
+    four = fit_stations(st, dh.DesignOptions(fit_iterations=4 * o.fit_iterations))
+    fits = preset_hull.fits
+    assert bool(jnp.all(fits.converged)) and int(jnp.max(fits.iterations)) <= o.fit_iterations
+    assert float(jnp.max(jnp.abs(four.control_points - fits.control_points))) < 1e-6
+    short = fit_stations(st, dh.DesignOptions(fit_iterations=1))
+    curved = ~np.asarray(st.straight)
+    assert not np.any(np.asarray(short.converged)[curved])
+    assert not np.any(np.asarray(short.within_tolerance)[curved])
+    assert np.all(np.asarray(short.iterations) <= 1)

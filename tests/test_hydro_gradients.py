@@ -94,10 +94,10 @@ def test_closure_directional_derivatives_match_finite_differences():
     Jacobians with closure are the --slow tests above)."""
     p = dh.presets.sailing_ship()
     # small static sizes keep the closure's compiled graph (designs inside a fixed point,
-    # differentiated both ways) cheap; the default 3 projection steps, so that the foot
-    # points converge and their implicit derivative is exact (with 1 step: up to 0.3 % off)
+    # differentiated both ways) cheap; the fit's default iteration bound, so that every
+    # station's fit converges and its implicit derivative is exact
     opts = dh.DesignOptions(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6,
-                            fit_iterations=3, projection_steps=3, tolerance=1.0, closure=True)
+                            tolerance=1.0, closure=True)
     flat, unflat, names = _flat(p)
     free = np.array([not (flat[j] == 0.0 and ("sac_area" in n or "wl_halfbreadth" in n
                                                or "deckline_halfbreadth.value" in n))

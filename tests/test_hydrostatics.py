@@ -168,7 +168,7 @@ def test_warm_up_compiles_what_a_hull_of_the_options_needs():
 
     from diffhull._hydrostatics import warm_up
 
-    opts = dh.DesignOptions(n_stations=14, n_ctrl=8, fit_iterations=3)
+    opts = dh.DesignOptions(n_stations=14, n_ctrl=8)
     warm_up(opts)
     hull = dh.design(dh.presets.patrol_boat(), opts, throw=False)
     compiles = []

@@ -88,7 +88,7 @@ def test_sweep_shards_across_devices():
         batch = dataclasses.replace(batch, lcb=jnp.linspace(9.44, 9.50, n))
         # small static sizes: this only checks the sharding, and compiles in a subprocess
         opts = dh.DesignOptions(n_stations=5, n_ctrl=5, n_samples_under=8, n_samples_above=4,
-                                fit_iterations=2, projection_steps=1, tolerance=1.0)
+                                projection_steps=1, tolerance=1.0)
         sharded = dh.sweep(batch, opts, hydrostatics=False, chunk_size=4, progress=False)
         single = dh.sweep(batch, opts, hydrostatics=False, chunk_size=4, progress=False,
                           devices=jax.devices()[:1])
