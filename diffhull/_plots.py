@@ -171,8 +171,8 @@ def _shade(base, normals, light, half):
     """Lambert diffuse plus a Blinn-Phong highlight: the highlight's shape on the skin
     follows its curvature."""
     diffuse = np.clip(normals @ light, 0.0, 1.0)[..., None]
-    spec = np.clip(normals @ half, 0.0, 1.0)[..., None] ** 24
-    return np.clip(np.asarray(base) * (0.38 + 0.66 * diffuse) + 0.22 * spec, 0.0, 1.0)
+    spec = np.clip(normals @ half, 0.0, 1.0)[..., None] ** 12
+    return np.clip(np.asarray(base) * (0.38 + 0.62 * diffuse) + 0.14 * spec, 0.0, 1.0)
 
 
 def _hull_skin(hull, n_u: int, n_v: int):
@@ -182,7 +182,7 @@ def _hull_skin(hull, n_u: int, n_v: int):
     s, T = hull.surface, float(hull.params.draught)
     station_v = np.asarray(hull.station_v, dtype=float)
     v = np.unique(np.concatenate([np.linspace(0.0, 1.0, n_v), station_v]))
-    n_below = max(2, round(n_u * 0.6))
+    n_below = max(2, round(n_u * 0.55))
     uw = _waterline_u(s, v, T)
     t_b, t_a = np.linspace(0.0, 1.0, n_below), np.linspace(0.0, 1.0, n_u - n_below + 1)[1:]
     U = np.concatenate([uw[None] * t_b[:, None], uw[None] + (1.0 - uw[None]) * t_a[:, None]])
@@ -279,7 +279,7 @@ def _hull_view(ax, skin, azimuth: float, elevation: float):
     return flat[:, 0].min(), flat[:, 0].max(), flat[:, 1].min(), flat[:, 1].max()
 
 
-def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 32, n_v: int = 110):
+def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 36, n_v: int = 110):
     """The hull as a rendered solid (both sides, deck, transom), in a three-quarter bow
     view from above and a three-quarter stern view from below: orthographic, equal
     scales, the design waterline (dark blue) dividing the bottom (red) from the topsides,
