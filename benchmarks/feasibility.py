@@ -5,7 +5,12 @@ profile nodes move by up to 30 % of the gap to their nearer neighbour), as in th
 test tests/test_robustness.py; designs run in vmapped batches with ``throw=False`` and
 their status codes are counted.
 
-    python benchmarks/feasibility.py [--n 2000] [--rel 0.3] [--seed 0]
+    python benchmarks/feasibility.py [--n 2000] [--rel 0.3] [--seed 0] [--curves paper|fair]
+
+With ``--curves fair`` the SAC and waterline are the fairness-optimal curves
+(``DesignOptions(curves="fair")``). ``hull_share`` counts a design whose only failure is a
+station missing the fit tolerance as a hull (status 0 or 7); ``checked`` counts the draws
+whose preconditions (`diffhull.check`'s parameter rules, before any design) hold.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import diffhull as dh
+from diffhull._check import _parameter_problems
 from diffhull._params import PROFILE_FIELDS, SCALAR_FIELDS
 
 
@@ -41,27 +47,37 @@ def main() -> None:
     ap.add_argument("--rel", type=float, default=0.3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--chunk", type=int, default=100)
+    ap.add_argument("--curves", choices=("paper", "fair"), default="paper")
     args = ap.parse_args()
-    opts = dh.DesignOptions()
+    opts = dh.DesignOptions(curves=args.curves)
     run = jax.jit(jax.vmap(lambda p: dh.design(p, opts, throw=False).status))
     result = {}
     for preset in ("patrol_boat", "sailing_ship"):
         base = getattr(dh.presets, preset)()
         rng = np.random.default_rng(args.seed)
         counts = collections.Counter()
+        checked = collections.Counter()
         t0 = time.perf_counter()
         for start in range(0, args.n, args.chunk):
             draws = [sample(base, rng, args.rel) for _ in range(min(args.chunk, args.n - start))]
             batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *draws)
-            counts.update(int(s) for s in np.asarray(run(batch)))
+            codes = [int(s) for s in np.asarray(run(batch))]
+            counts.update(codes)
+            for draw, code in zip(draws, codes):
+                if not _parameter_problems(draw):
+                    checked[code] += 1
         names = {code: msg.split(":")[0].split(" (")[0] for code, msg in enumerate(dh.STATUS.messages)}
         result[preset] = {
             "draws": args.n,
             "feasible_share": counts[dh.STATUS.successful] / args.n,
+            "hull_share": (counts[dh.STATUS.successful] + counts[dh.STATUS.fit_tolerance]) / args.n,
+            "checked": sum(checked.values()),
+            "hull_share_of_checked": (checked[dh.STATUS.successful] + checked[dh.STATUS.fit_tolerance])
+            / max(1, sum(checked.values())),
             "status_counts": {f"{code} {names[code]}": c for code, c in sorted(counts.items())},
             "seconds": round(time.perf_counter() - t0, 1),
         }
-    print(json.dumps({"rel": args.rel, "seed": args.seed, **result}, indent=2))
+    print(json.dumps({"rel": args.rel, "seed": args.seed, "curves": args.curves, **result}, indent=2))
 
 
 if __name__ == "__main__":

@@ -226,9 +226,12 @@ def check(params: HullParameters, options: DesignOptions | None = None) -> list[
 
     curve_names = {"sac": SAC_PARAMETERS, "waterline": WATERLINE_PARAMETERS}
     curves_ok = True
+    fair = options.curves == "fair"
     for curve, failed, unreal in (
-        ("sac", STATUS.sac_not_converged, STATUS.sac_unrealistic),
-        ("waterline", STATUS.waterline_not_converged, STATUS.waterline_unrealistic),
+        ("sac", STATUS.sac_not_converged, STATUS.sac_unrealistic) if not fair
+        else ("sac", STATUS.sac_infeasible, STATUS.sac_infeasible),
+        ("waterline", STATUS.waterline_not_converged, STATUS.waterline_unrealistic) if not fair
+        else ("waterline", STATUS.waterline_infeasible, STATUS.waterline_infeasible),
     ):
         solved = getattr(hull, curve)
         if not bool(solved.converged) or not bool(solved.realistic):

@@ -42,6 +42,8 @@ def _inputs(args):
         changes["n_stations"] = args.n_stations
     if getattr(args, "n_ctrl", None) is not None:
         changes["n_ctrl"] = args.n_ctrl
+    if getattr(args, "curves", None) is not None:
+        changes["curves"] = args.curves
     closure = getattr(args, "closure", None)
     if closure is not None:
         changes["closure"] = closure
@@ -221,6 +223,9 @@ def main(argv: list[str] | None = None) -> int:
             g.add_argument("--params", metavar="FILE.toml", help="parameter file (see `diffhull params`)")
         p.add_argument("--n-stations", type=int, help="number of stations (default 21 or the file's)")
         p.add_argument("--n-ctrl", type=int, help="control points per station (default 9 or the file's)")
+        p.add_argument("--curves", choices=("paper", "fair"),
+                       help="SAC and waterline: the paper's 2x2 solves, or fairness-optimal curves "
+                       "under the same constraints (a far wider design space); default the file's or paper")
         p.add_argument("--closure", action=argparse.BooleanOptionalAction, default=None,
                        help="correct the design so the surface meets displacement, LCB, AWP, LCF "
                             "(default on, unless the file's [options] says closure = false)")

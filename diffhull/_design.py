@@ -50,10 +50,11 @@ def _inputs_finite(params: HullParameters) -> Array:
 
 def _stages(params: HullParameters, options: DesignOptions) -> Hull:
     sac = solve_sac(params, options)
-    wl = solve_waterline(params, options)
+    wl = solve_waterline(params, options, sac=sac)
     stations = build_stations(params, sac, wl, options)
     fits = fit_stations(stations, options)
     surface, v = loft(fits, options.loft_degree)
+    fair = options.curves == "fair"
     status = jnp.select(
         [
             ~_inputs_finite(params),
@@ -67,10 +68,10 @@ def _stages(params: HullParameters, options: DesignOptions) -> Hull:
         ],
         [
             STATUS.invalid_input,
-            STATUS.sac_not_converged,
-            STATUS.sac_unrealistic,
-            STATUS.waterline_not_converged,
-            STATUS.waterline_unrealistic,
+            STATUS.sac_infeasible if fair else STATUS.sac_not_converged,
+            STATUS.sac_infeasible if fair else STATUS.sac_unrealistic,
+            STATUS.waterline_infeasible if fair else STATUS.waterline_not_converged,
+            STATUS.waterline_infeasible if fair else STATUS.waterline_unrealistic,
             STATUS.station_infeasible,
             STATUS.fit_tolerance,
             STATUS.loft_failed,
@@ -174,6 +175,18 @@ def stage_message(hull: Hull, options: DesignOptions, code: int) -> str:
             f"half-breadth={np.round(cp[:, 1], 4).tolist()}, residual={np.asarray(hull.waterline.residual).tolist()} "
             f"(a ship-like waterline needs x increasing inside [0, lwl] and half-breadths >= 0)"
         )
+    if code == STATUS.sac_infeasible:
+        from ._fair import explain_sac
+
+        return explain_sac(hull.curve_params, options)
+    if code == STATUS.waterline_infeasible:
+        from ._curves import param_at_x
+        from ._fair import _station_xi, explain_waterline
+
+        sac = hull.sac
+        x = hull.curve_params.lwl * np.asarray(_station_xi(options))
+        area = np.asarray(sac.evaluate(param_at_x(sac.control_points, sac.knots, sac.degree, x))[..., 1])
+        return explain_waterline(hull.curve_params, area, options)
     if code == STATUS.station_infeasible:
         from ._check import station_problem_lines
 

@@ -12,11 +12,13 @@ class ParameterError(DesignError):
 
 
 class SACError(DesignError):
-    """The SAC system (Sec. 3.1) has no realistic root from the starting point."""
+    """The SAC system (Sec. 3.1) has no realistic root from the starting point, or no fair
+    SAC meets its constraints."""
 
 
 class WaterlineError(DesignError):
-    """The waterline system (Sec. 3.2) has no realistic root from the starting point."""
+    """The waterline system (Sec. 3.2) has no realistic root from the starting point, or no
+    fair waterline meets its constraints."""
 
 
 class StationError(DesignError):
@@ -48,6 +50,8 @@ class STATUS:
     fit_tolerance = 7
     loft_failed = 8
     closure_failed = 9
+    sac_infeasible = 10
+    waterline_infeasible = 11
 
     messages: tuple[str, ...] = (
         "successful",
@@ -64,6 +68,10 @@ class STATUS:
         "the lofted surface is not finite",
         "closure did not converge: the surface cannot be made to meet displacement, lcb, "
         "awp and lcf (options.closure_max_steps)",
+        "no fair SAC meets displacement, lcb, x_max, the sac angles and end areas with areas "
+        ">= 0 and one maximum at x_max (curves='fair')",
+        "no fair waterline meets awp, lcf, the wl angles and end half-breadths inside the "
+        "half-breadths that make every station buildable (curves='fair')",
     )
 
     errors: tuple[type[DesignError], ...] = (
@@ -77,4 +85,6 @@ class STATUS:
         FitError,
         LoftError,
         DesignError,
+        SACError,
+        WaterlineError,
     )

@@ -44,17 +44,21 @@ def report(hull, options, hydro) -> dict:
     deviation from the targets, and the fit distances."""
     from ._bspline import curve_points
     from ._curves import area_and_moment
-    from ._sac import SAC_DEGREE, SAC_KNOTS
-    from ._waterline import WL_DEGREE, WL_KNOTS
-
     p, c = hull.params, hull.curve_params
-    sac_cp, wl_cp = np.asarray(hull.sac.control_points), np.asarray(hull.waterline.control_points)
-    a_s, m_s = (float(q) for q in area_and_moment(sac_cp, SAC_KNOTS, SAC_DEGREE))
-    a_w, m_w = (float(q) for q in area_and_moment(wl_cp, WL_KNOTS, WL_DEGREE))
+    sac, wl = hull.sac, hull.waterline
+    sac_cp, wl_cp = np.asarray(sac.control_points), np.asarray(wl.control_points)
+    a_s, m_s = (float(q) for q in area_and_moment(sac_cp, sac.knots, sac.degree))
+    a_w, m_w = (float(q) for q in area_and_moment(wl_cp, wl.knots, wl.degree))
+    # the SAC's maximum: the paper's is at its knot t = 0.5; a fair SAC's is found on a grid
+    if sac_cp.shape[0] == 5:
+        t_max = 0.5
+    else:
+        grid = np.linspace(0.0, 1.0, 20001)
+        t_max = float(grid[np.argmax(curve_points(sac.knots, sac.degree, sac_cp, grid)[:, 1])])
     curves = {
         "displacement": (float(c.displacement), a_s),
         "lcb": (float(c.lcb), m_s / a_s),
-        "x_max": (float(c.x_max), float(curve_points(SAC_KNOTS, SAC_DEGREE, sac_cp, 0.5)[0])),
+        "x_max": (float(c.x_max), float(curve_points(sac.knots, sac.degree, sac_cp, t_max)[0])),
         "awp": (float(c.awp), 2 * a_w),
         "lcf": (float(c.lcf), m_w / a_w),
     }

@@ -71,7 +71,15 @@ def params_toml(params: HullParameters, options: DesignOptions | None = None, *,
                   "[options]"]
         for name in OPTION_FIELDS:
             v = getattr(options, name)
-            lines.append(f"{name} = {str(v).lower() if isinstance(v, bool) else repr(v)}")
+            if isinstance(v, bool):
+                text = str(v).lower()
+            elif isinstance(v, tuple):
+                text = f"[{', '.join(repr(float(x)) for x in v)}]"
+            elif isinstance(v, str):
+                text = f'"{v}"'
+            else:
+                text = repr(v)
+            lines.append(f"{name} = {text}")
     return "\n".join(lines) + "\n"
 
 
@@ -157,6 +165,12 @@ def _parse(text: str, source: str) -> tuple[HullParameters, DesignOptions, set[s
             errors.append(f"options.{key} = {v!r}: must be an integer")
         elif want is float and not (_is_number(v) and math.isfinite(v)):
             errors.append(f"options.{key} = {v!r}: must be a finite number")
+        elif want is str and not isinstance(v, str):
+            errors.append(f"options.{key} = {v!r}: must be a string")
+        elif want is tuple and not (isinstance(v, list) and all(_is_number(x) for x in v)):
+            errors.append(f"options.{key} = {v!r}: must be an array of numbers")
+        elif want is tuple:
+            opts[key] = tuple(float(x) for x in v)
         else:
             opts[key] = float(v) if want is float else v
     if errors:

@@ -177,6 +177,15 @@ class DesignOptions(eqx.Module):
       displacement, LCB, AWP and LCF (see `hydrostatics`); costs a few designs.
     - `closure_rtol`, `closure_max_steps`: tolerance (non-dimensional) and step bound
       of that fixed-point iteration.
+    - `curves`: how the SAC and the waterline are built. ``"paper"``: the paper's cubic
+      B-spline (5 control points) and Bézier (4) solved as 2×2 nonlinear systems
+      (Secs. 3.1–3.2). ``"fair"``: explicit cubic B-splines y(x) with `curve_ctrl` control
+      points whose ordinates minimise ∫y''² dx under the same constraints, with the
+      ship-shape and station conditions as inequalities (a small convex QP; see
+      ``diffhull._fair``): a far wider feasible design space.
+    - `curve_ctrl`: control points of each fair curve.
+    - `station_q`: ``(q_min, q_max)``, the range of Eq. (17)'s exponent q the fair SAC keeps
+      every interior station in (q > 1: the keel tangent is β; large q: a boxy section).
     """
 
     n_stations: int = eqx.field(static=True, default=21)
@@ -195,6 +204,9 @@ class DesignOptions(eqx.Module):
     closure: bool = eqx.field(static=True, default=False)
     closure_rtol: float = eqx.field(static=True, default=1e-10)
     closure_max_steps: int = eqx.field(static=True, default=12)
+    curves: str = eqx.field(static=True, default="paper")
+    curve_ctrl: int = eqx.field(static=True, default=16)
+    station_q: tuple[float, float] = eqx.field(static=True, default=(1.0, 10.0))
 
     def __check_init__(self):
         def need(name, ok, allowed):
@@ -221,3 +233,12 @@ class DesignOptions(eqx.Module):
         need("tolerance", float(self.tolerance) > 0 and np.isfinite(self.tolerance), "finite float > 0")
         need("loft_degree", isinstance(self.loft_degree, int) and self.loft_degree >= 1, "int >= 1")
         need("max_steps", isinstance(self.max_steps, int) and self.max_steps >= 1, "int >= 1")
+        need("curves", self.curves in ("paper", "fair"), "'paper' or 'fair'")
+        need("curve_ctrl", isinstance(self.curve_ctrl, int) and 8 <= self.curve_ctrl <= 40, "int in [8, 40]")
+        q = self.station_q
+        need(
+            "station_q",
+            isinstance(q, tuple) and len(q) == 2 and all(isinstance(v, (int, float)) for v in q)
+            and 0 < q[0] < q[1] and np.isfinite(q[1]),
+            "a tuple (q_min, q_max) with 0 < q_min < q_max < inf",
+        )

@@ -39,8 +39,6 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     left, fore stations right), profile, half-breadth plan, and the SAC and waterline
     curves with their targets. Saves a PNG when ``path`` is given; returns the
     `matplotlib.figure.Figure`, made outside pyplot (the backend is not touched)."""
-    from ._sac import SAC_DEGREE, SAC_KNOTS
-    from ._waterline import WL_DEGREE, WL_KNOTS
 
     p, s = hull.params, hull.surface
     tgt = hull.curve_params  # the curves' own targets: p's, or closure's corrected ones
@@ -96,14 +94,15 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
     # SAC and waterline with their targets
     t = np.linspace(0, 1, 300)
     ax = fig.add_subplot(gs[2, 0])
-    a_s, m_s = _curve_panel(ax, hull.sac, SAC_KNOTS, SAC_DEGREE, t, "SAC", "area [m²]")
+    a_s, m_s = _curve_panel(ax, hull.sac, hull.sac.knots, hull.sac.degree, t, "SAC", "area [m²]")
     ax.axvline(float(tgt.x_max), color="r", lw=0.8, ls=":", label=f"XMAX target {float(tgt.x_max):g} m")
     ax.axvline(m_s / a_s, color="g", lw=0.8, label=f"LCB {m_s / a_s:.4f} m (target {float(tgt.lcb):.4f})")
     ax.set_title(f"sectional area curve: Disp {a_s:.4f} m³ (target {float(tgt.displacement):.4f})")
     ax.legend(fontsize=7)
 
     ax = fig.add_subplot(gs[2, 1])
-    a_w, m_w = _curve_panel(ax, hull.waterline, WL_KNOTS, WL_DEGREE, t, "waterline", "half-breadth [m]")
+    a_w, m_w = _curve_panel(ax, hull.waterline, hull.waterline.knots, hull.waterline.degree, t, "waterline",
+                            "half-breadth [m]")
     ax.axvline(m_w / a_w, color="g", lw=0.8, label=f"LCF {m_w / a_w:.4f} m (target {float(tgt.lcf):.4f})")
     ax.set_title(f"waterline: AWP {2 * a_w:.4f} m² (target {float(tgt.awp):.4f})")
     ax.legend(fontsize=7)

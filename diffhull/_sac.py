@@ -18,19 +18,23 @@ SAC_KNOTS = np.array([0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
 class SAC(eqx.Module):
     """The solved SAC: ``control_points`` (5, 2) with columns (x [m], area [m²])."""
 
-    control_points: Float[Array, "5 2"]
+    control_points: Float[Array, "n 2"]
     residual: Float[Array, " 2"]
     """Non-dimensional residuals (area − Disp)/Disp and (moment − Disp·LCB)/(Disp·LWL)."""
     realistic: Array
     converged: Array
     jacobian_condition: Float[Array, ""]
+    """Condition number of the 2×2 system's Jacobian at its root (``curves="paper"``); NaN
+    for fair curves, which solve no nonlinear system."""
+    knot_vector: tuple[float, ...] = eqx.field(static=True, default=tuple(SAC_KNOTS.tolist()))
+    degree: int = eqx.field(static=True, default=SAC_DEGREE)
 
     @property
     def knots(self) -> np.ndarray:
-        return SAC_KNOTS
+        return np.asarray(self.knot_vector)
 
     def evaluate(self, t, deriv: int = 0) -> Float[Array, "... 2"]:
-        return basis(SAC_KNOTS, SAC_DEGREE, t, deriv) @ self.control_points
+        return basis(self.knots, self.degree, t, deriv) @ self.control_points
 
 
 def sac_control_points(unknowns: Float[Array, " 2"], p: HullParameters) -> Float[Array, "5 2"]:
@@ -50,13 +54,7 @@ def sac_control_points(unknowns: Float[Array, " 2"], p: HullParameters) -> Float
 
 def sac_residual(unknowns: Float[Array, " 2"], p: HullParameters) -> Float[Array, " 2"]:
     """Non-dimensional residuals of the area (Eq. 6) and moment (Eq. 8) constraints."""
-    area, moment = area_and_moment(sac_control_points(unknowns, p), SAC_KNOTS, SAC_DEGREE)
-    return jnp.stack(
-        [
-            (area - p.displacement) / p.displacement,
-            (moment - p.displacement * p.lcb) / (p.displacement * p.lwl),
-        ]
-    )
+    return _residual_of(sac_control_points(unknowns, p), SAC_KNOTS, SAC_DEGREE, p)
 
 
 def sac_starts(p: HullParameters) -> Float[Array, "k 2"]:
@@ -70,8 +68,32 @@ def sac_starts(p: HullParameters) -> Float[Array, "k 2"]:
 
 
 def solve_sac(p: HullParameters, options: DesignOptions) -> SAC:
-    """Solve the reduced 2×2 system of Sec. 3.1 (Eq. 10) for (XP1, YP2)."""
+    """Solve the reduced 2×2 system of Sec. 3.1 (Eq. 10) for (XP1, YP2); with
+    ``options.curves == "fair"``, the fairness-optimal SAC (``diffhull._fair``)."""
+    if options.curves == "fair":
+        return _fair_sac(p, options)
     y, r, converged, realistic, cond = solve_realistic(
         sac_residual, sac_control_points, sac_starts(p), p, p.lwl, options
     )
     return SAC(sac_control_points(y, p), r, realistic, converged, cond)
+
+
+def _fair_sac(p: HullParameters, options: DesignOptions) -> SAC:
+    from ._fair import FAIR_DEGREE, fair_control_points, fair_knots, fair_sac_ordinates
+
+    c, ok, realistic = fair_sac_ordinates(p, options)
+    cp = fair_control_points(c, p.lwl)
+    knots = fair_knots(options.curve_ctrl)
+    r = _residual_of(cp, np.asarray(knots), FAIR_DEGREE, p)
+    converged = ok & jnp.all(jnp.abs(r) < 1e-9) & jnp.all(jnp.isfinite(cp))
+    return SAC(cp, r, realistic & converged, converged, jnp.asarray(jnp.nan), knots, FAIR_DEGREE)
+
+
+def _residual_of(cp, knots, degree, p: HullParameters) -> Float[Array, " 2"]:
+    area, moment = area_and_moment(cp, knots, degree)
+    return jnp.stack(
+        [
+            (area - p.displacement) / p.displacement,
+            (moment - p.displacement * p.lcb) / (p.displacement * p.lwl),
+        ]
+    )

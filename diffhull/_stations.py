@@ -10,8 +10,8 @@ from jaxtyping import Array, Bool, Float
 from ._curves import param_at_x
 from ._params import DesignOptions, HullParameters
 from ._roots import bracketed_newton
-from ._sac import SAC, SAC_DEGREE, SAC_KNOTS
-from ._waterline import WL_DEGREE, WL_KNOTS, Waterline
+from ._sac import SAC
+from ._waterline import Waterline
 
 
 class Stations(eqx.Module):
@@ -84,8 +84,8 @@ def _even_length_params(lin, head, q, n: int, iterations: int = 40):
 
 def station_offsets(sac: SAC, wl: Waterline, x: Float[Array, " n"]):
     """S(x) and b(x) by solving X(t) = x on the SAC and waterline (Sec. 3.3)."""
-    ts = param_at_x(sac.control_points, SAC_KNOTS, SAC_DEGREE, x)
-    tw = param_at_x(wl.control_points, WL_KNOTS, WL_DEGREE, x)
+    ts = param_at_x(sac.control_points, sac.knots, sac.degree, x)
+    tw = param_at_x(wl.control_points, wl.knots, wl.degree, x)
     return sac.evaluate(ts)[..., 1], wl.evaluate(tw)[..., 1]
 
 

@@ -18,19 +18,23 @@ WL_KNOTS = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0])
 class Waterline(eqx.Module):
     """The solved waterline: ``control_points`` (4, 2), columns (x [m], half-breadth [m])."""
 
-    control_points: Float[Array, "4 2"]
+    control_points: Float[Array, "n 2"]
     residual: Float[Array, " 2"]
     """(AWP(curve) − AWP)/AWP and (AWP·LCF(curve) − AWP·LCF)/(AWP·LWL), both sides."""
     realistic: Array
     converged: Array
     jacobian_condition: Float[Array, ""]
+    """Condition number of the 2×2 system's Jacobian at its root (``curves="paper"``); NaN
+    for fair curves, which solve no nonlinear system."""
+    knot_vector: tuple[float, ...] = eqx.field(static=True, default=tuple(WL_KNOTS.tolist()))
+    degree: int = eqx.field(static=True, default=WL_DEGREE)
 
     @property
     def knots(self) -> np.ndarray:
-        return WL_KNOTS
+        return np.asarray(self.knot_vector)
 
     def evaluate(self, t, deriv: int = 0) -> Float[Array, "... 2"]:
-        return basis(WL_KNOTS, WL_DEGREE, t, deriv) @ self.control_points
+        return basis(self.knots, self.degree, t, deriv) @ self.control_points
 
 
 def wl_control_points(unknowns: Float[Array, " 2"], p: HullParameters) -> Float[Array, "4 2"]:
@@ -48,7 +52,11 @@ def wl_control_points(unknowns: Float[Array, " 2"], p: HullParameters) -> Float[
 
 def wl_residual(unknowns: Float[Array, " 2"], p: HullParameters) -> Float[Array, " 2"]:
     """Residuals of AWP = 2∫y dx (Eq. 14) and AWP·LCF = 2∫x y dx (Eq. 15)."""
-    area, moment = area_and_moment(wl_control_points(unknowns, p), WL_KNOTS, WL_DEGREE)
+    return _residual_of(wl_control_points(unknowns, p), WL_KNOTS, WL_DEGREE, p)
+
+
+def _residual_of(cp, knots, degree, p: HullParameters) -> Float[Array, " 2"]:
+    area, moment = area_and_moment(cp, knots, degree)
     return jnp.stack(
         [(2 * area - p.awp) / p.awp, (2 * moment - p.awp * p.lcf) / (p.awp * p.lwl)]
     )
@@ -61,9 +69,29 @@ def wl_starts(p: HullParameters) -> Float[Array, "k 2"]:
     return p.lwl * jnp.asarray(grid)
 
 
-def solve_waterline(p: HullParameters, options: DesignOptions) -> Waterline:
-    """Solve the reduced 2×2 system of Sec. 3.2 (Eq. 16) for (x1, x2)."""
+def solve_waterline(p: HullParameters, options: DesignOptions, sac=None) -> Waterline:
+    """Solve the reduced 2×2 system of Sec. 3.2 (Eq. 16) for (x1, x2); with
+    ``options.curves == "fair"``, the fairness-optimal waterline (``diffhull._fair``),
+    whose station bounds need the solved ``sac``."""
+    if options.curves == "fair":
+        if sac is None:
+            raise ValueError("curves='fair' builds the waterline after the SAC: pass sac=")
+        return _fair_waterline(p, sac, options)
     y, r, converged, realistic, cond = solve_realistic(
         wl_residual, wl_control_points, wl_starts(p), p, p.lwl, options
     )
     return Waterline(wl_control_points(y, p), r, realistic, converged, cond)
+
+
+def _fair_waterline(p: HullParameters, sac, options: DesignOptions) -> Waterline:
+    from ._curves import param_at_x
+    from ._fair import FAIR_DEGREE, _station_xi, fair_control_points, fair_knots, fair_waterline_ordinates
+
+    x = p.lwl * jnp.asarray(_station_xi(options))
+    area = sac.evaluate(param_at_x(sac.control_points, sac.knots, sac.degree, x))[..., 1]
+    c, ok, realistic, possible = fair_waterline_ordinates(p, area, options)
+    cp = fair_control_points(c, p.lwl)
+    knots = fair_knots(options.curve_ctrl)
+    r = _residual_of(cp, np.asarray(knots), FAIR_DEGREE, p)
+    converged = ok & jnp.all(jnp.abs(r) < 1e-9) & jnp.all(jnp.isfinite(cp))
+    return Waterline(cp, r, realistic & converged, converged & jnp.all(possible), jnp.asarray(jnp.nan), knots, FAIR_DEGREE)

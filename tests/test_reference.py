@@ -165,3 +165,24 @@ def test_closed_stem_is_feasible_whatever_the_rounding(sailing_hull):
     assert int(hull.stations.problem[-1]) == 0, (
         f"stem half-breadth {float(hull.stations.halfbreadth[-1]):.3g} m, status {int(hull.status)}"
     )
+
+
+FAIR = dh.DesignOptions(curves="fair")
+
+
+@pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
+def test_reference_agrees_on_fair_curves(preset):
+    """curves='fair': the reference's SLSQP + active-set KKT and brentq station bounds give
+    the same SAC and waterline, stations and fits."""
+    p = getattr(dh.presets, preset)()
+    hull = dh.design(p, FAIR, throw=False)
+    ref = reference_design(p, FAIR)
+    assert ref["sac"]["converged"] and ref["waterline"]["converged"]
+    assert bool(hull.sac.converged) and bool(hull.waterline.converged)
+    assert np.all(ref["stations"]["feasible"] == np.asarray(hull.stations.feasible))
+    for what, ours, theirs in (
+        ("SAC control points", hull.sac.control_points, ref["sac_control_points"]),
+        ("waterline control points", hull.waterline.control_points, ref["wl_control_points"]),
+        ("station fit control points", hull.fits.control_points, ref["fit_control_points"]),
+    ):
+        np.testing.assert_allclose(np.asarray(ours), theirs, rtol=0, atol=1e-8, err_msg=what)

@@ -90,6 +90,9 @@ class RefOptions:
     solver_rtol: float = 1e-13
     solver_atol: float = 1e-13
     max_steps: int = 64
+    curves: str = "paper"
+    curve_ctrl: int = 16
+    station_q: tuple = (1.0, 10.0)
 
 
 def as_options(options) -> RefOptions:
@@ -346,13 +349,14 @@ def even_length_params(lin, head, q, n):
     return s
 
 
-def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions) -> dict:
+def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_KNOTS,
+                   wl_knots=WL_KNOTS) -> dict:
     """Sec. 3.3 at ``n_stations`` evenly spaced x in [0, LWL] (Eq. 17 and the Bézier)."""
     n = opts.n_stations
     xi = np.linspace(0.0, 1.0, n)
     x = p.lwl * xi
-    area = _curve_y(sac_cp, SAC_KNOTS, param_at_x(sac_cp, SAC_KNOTS, x))
-    b = _curve_y(wl_cp, WL_KNOTS, param_at_x(wl_cp, WL_KNOTS, x))
+    area = _curve_y(sac_cp, sac_knots, param_at_x(sac_cp, sac_knots, x))
+    b = _curve_y(wl_cp, wl_knots, param_at_x(wl_cp, wl_knots, x))
     prof = {k: profile_eval(*v, xi) for k, v in p.profiles.items()}
     zk = prof["centreline"]
     tn = p.draught - zk
@@ -622,6 +626,24 @@ def loft(fit_cp: np.ndarray, degree_v: int) -> dict:
 
 # --------------------------------------------------------------------------- all
 
+def fair_curves(p: RefParams, opts: RefOptions):
+    """The fair SAC and waterline (`benchmarks.reference.fair`), as `solve_curve`'s dicts."""
+    from . import fair
+
+    sac_cp, sac_ok = fair.fair_sac(p, opts.curve_ctrl)
+    knots = clamped_uniform_knots(opts.curve_ctrl, CURVE_DEGREE)
+    xi = np.linspace(0.0, 1.0, opts.n_stations)[1:-1]
+    area = _curve_y(sac_cp, knots, xi)  # X(t) = LWL·t
+
+    def profile(name, x):
+        return profile_eval(*p.profiles[name], x)
+
+    wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, profile)
+    sac = {"control_points": sac_cp, "converged": sac_ok, "realistic": sac_ok, "knots": knots}
+    wl = {"control_points": wl_cp, "converged": wl_ok, "realistic": wl_ok, "knots": knots}
+    return sac, wl
+
+
 def reference_design(params, options=None) -> dict:
     """SAC → waterline → stations → fits → loft, in NumPy/SciPy.
 
@@ -630,9 +652,13 @@ def reference_design(params, options=None) -> dict:
     ``closure=True`` is not implemented). Returns a dict of NumPy arrays and flags.
     """
     p, opts = as_numpy(params), as_options(options)
-    sac = solve_curve(sac_system(p), sac_starts(p), p.lwl, opts)
-    wl = solve_curve(wl_system(p), wl_starts(p), p.lwl, opts)
-    st = build_stations(p, sac["control_points"], wl["control_points"], opts)
+    if opts.curves == "fair":
+        sac, wl = fair_curves(p, opts)
+    else:
+        sac = solve_curve(sac_system(p), sac_starts(p), p.lwl, opts)
+        wl = solve_curve(wl_system(p), wl_starts(p), p.lwl, opts)
+    knots = {} if opts.curves != "fair" else {"sac_knots": sac["knots"], "wl_knots": wl["knots"]}
+    st = build_stations(p, sac["control_points"], wl["control_points"], opts, **knots)
     fits = fit_stations(st, opts)
     surf = loft(fits["control_points"], opts.loft_degree)
     return {

@@ -1,0 +1,194 @@
+"""Fair SAC and waterline (``curves="fair"``) in NumPy/SciPy, independent of ``diffhull._fair``.
+
+The same formulation: explicit cubic B-splines y(x) on uniform clamped knots with the
+x control points at the Greville abscissae, ordinates minimising ∫y''² under the Table 1
+equalities, with y ≥ 0 and one maximum (at XMAX for the SAC; for the waterline the
+unconstrained optimum if it has one maximum, else the best of the same grid of widest
+points) sampled at the same points, and the waterline inside the same per-station
+half-breadth bounds. Its own solver: SciPy's SLSQP, then an active-set refinement on the
+KKT system (NumPy least squares) until the multipliers are ≥ 0 and every constraint holds.
+The station bounds are found by `scipy.optimize.brentq`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.optimize
+from scipy.interpolate import BSpline
+
+from .bspline import clamped_uniform_knots
+
+SAMPLES, SIDE = 48, 40
+WIDEST = np.linspace(0.15, 0.85, 15)
+HEAD_MARGIN = MEET_MARGIN = 0.1
+
+
+def _basis(knots, t, deriv=0):
+    n = len(knots) - 4
+    return BSpline(knots, np.eye(n), 3)(t, nu=deriv)
+
+
+def _static(n):
+    knots = clamped_uniform_knots(n, 3)
+    greville = np.array([knots[i + 1 : i + 4].mean() for i in range(n)])
+    integral = np.array([BSpline(knots, np.eye(n)[i], 3).integrate(0, 1) for i in range(n)])
+    # ∫t·N_i dt and ∫N_i''·N_j'' dt: 6-point Gauss–Legendre per span, exact for them
+    g, w = np.polynomial.legendre.leggauss(6)
+    br = np.unique(knots)
+    a, b = br[:-1, None], br[1:, None]
+    tq = (0.5 * (b - a) * g + 0.5 * (a + b)).ravel()
+    wq = (0.5 * (b - a) * w).ravel()
+    moment = (wq * tq) @ _basis(knots, tq)
+    d2 = _basis(knots, tq, 2)
+    gram = (d2 * wq[:, None]).T @ d2
+    return knots, greville, integral, moment, gram
+
+
+def _qp(H, A, b, G, h):
+    """min ½cᵀHc, A c = b, G c ≤ h: SLSQP, then the KKT system of its active set, refined."""
+    n = H.shape[0]
+    c0 = np.linalg.lstsq(A, b, rcond=None)[0]
+    r = scipy.optimize.minimize(
+        lambda c: 0.5 * c @ H @ c, c0, jac=lambda c: H @ c, method="SLSQP",
+        constraints=[{"type": "eq", "fun": lambda c: A @ c - b, "jac": lambda c: A},
+                     {"type": "ineq", "fun": lambda c: h - G @ c, "jac": lambda c: -G}],
+        options={"ftol": 1e-15, "maxiter": 2000},
+    )
+    c = r.x
+    active = list(np.nonzero(G @ c - h > -1e-7)[0])
+    for _ in range(4 * G.shape[0]):
+        Ga = G[active]
+        k = np.block([[H, A.T, Ga.T], [A, np.zeros((A.shape[0], A.shape[0] + len(active)))],
+                      [Ga, np.zeros((len(active), A.shape[0] + len(active)))]])
+        rhs = np.concatenate([np.zeros(n), b, h[active]])
+        sol = np.linalg.lstsq(k, rhs, rcond=None)[0]
+        c, lam = sol[:n], sol[n + A.shape[0]:]
+        viol = G @ c - h
+        if lam.size and lam.min() < -1e-10:
+            active.pop(int(np.argmin(lam)))
+        elif viol.max() > 1e-10:
+            active.append(int(np.argmax(viol)))
+        else:
+            return c, True
+    return c, False
+
+
+def _unit(rows, rhs):
+    s = np.max(np.abs(rows), axis=-1)
+    s = np.where(s > 0, s, 1.0)
+    return rows / s[:, None], rhs / s
+
+
+def _shape_rows(knots, t_split):
+    tp = np.linspace(0, 1, SAMPLES + 1)
+    frac = np.linspace(0, 1, SIDE + 2)[1:-1]
+    return np.concatenate([-_basis(knots, tp), -_basis(knots, t_split * frac, 1),
+                           _basis(knots, t_split + (1 - t_split) * frac, 1)])
+
+
+def _equalities(n, L, y0, y1, s0, s1, area, moment, scale):
+    knots, _, integral, mom, _ = _static(n)
+    ends = _basis(knots, np.array([0.0, 1.0]), 1)
+    A = np.stack([np.eye(n)[0], np.eye(n)[-1], ends[0], ends[1], integral, mom])
+    b = np.array([y0, y1, s0 * L, s1 * L, area / L, moment / L**2]) / scale
+    return A, b
+
+
+def fair_sac(p, n) -> np.ndarray:
+    """Control polygon (n, 2) of the fair SAC."""
+    knots, greville, _, _, gram = _static(n)
+    L, disp = p.lwl, p.displacement
+    scale = disp / L
+    A, b = _equalities(n, L, p.sac_area_aft, p.sac_area_fore, np.tan(np.radians(p.sac_angle_aft)),
+                       -np.tan(np.radians(p.sac_angle_fore)), disp, disp * p.lcb, scale)
+    tau = p.x_max / L
+    A = np.concatenate([A, _basis(knots, np.array([tau]), 1)])
+    b = np.concatenate([b, [0.0]])
+    G = _shape_rows(knots, tau)
+    c, ok = _qp(gram, *_unit(A, b), *_unit(G, np.zeros(G.shape[0])))
+    c = c * scale
+    c[0], c[-1] = p.sac_area_aft, p.sac_area_fore
+    return np.stack([L * greville, c], -1), ok
+
+
+def breadth_bounds(p, area, xi, q_range, profile):
+    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b, the
+    above-water tangents meeting (with the margins of the formulation)."""
+    k = np.tan(np.radians(profile("deadrise_angle", xi)))
+    tn = p.draught - profile("centreline", xi)
+    yd, zd = profile("deckline_halfbreadth", xi), profile("deckline_height", xi)
+    delta = np.radians(profile("deck_angle", xi))
+    cz = zd - p.draught
+    q_min, q_max = q_range
+    lo, hi, ok = [], [], []
+    for i in range(xi.size):
+        S, kk, t, y, c = area[i], k[i], tn[i], yd[i], cz[i]
+
+        def q(bb):
+            den = 2 * t * bb - S - kk * bb**2
+            return (S - kk * bb**2) / den if den > 0 else np.inf
+
+        def phi(bb):
+            m1 = kk + q(bb) * (t - kk * bb) / bb
+            return max(q(bb) / q_max - 1, m1 * max(y - bb, 0.0) / ((1 - MEET_MARGIN) * c) - 1)
+
+        top = (1 - HEAD_MARGIN) * t / kk if kk > 0 else np.inf
+        top = min(top, y - c / np.tan(delta[i]) - MEET_MARGIN * c)
+        cap = min(top, 1e3 * max(p.lwl, 1.0))
+        if q(cap) - q_min < 0:
+            top = min(top, scipy.optimize.brentq(lambda bb: q(bb) - q_min, 1e-9, cap, xtol=1e-15, rtol=1e-15))
+        if phi(cap) > 0:
+            lo.append(top)
+            hi.append(top)
+            ok.append(False)
+            continue
+        # q is defined above the smaller root b0 of 2·T_n·b − S − k·b² (phi is +inf below)
+        b0 = S / (2 * t) if kk == 0 else (t - np.sqrt(max(t * t - kk * S, 0.0))) / kk
+        a = b0 * (1 + 1e-12) + 1e-15
+        root = a if phi(a) <= 0 else scipy.optimize.brentq(phi, a, cap, xtol=1e-15, rtol=1e-15)
+        lo.append(root)
+        hi.append(top)
+        ok.append(root <= top)
+    return np.array(lo), np.array(hi), np.array(ok)
+
+
+def _one_maximum(c, knots, t_split):
+    t = np.linspace(0, 1, 8 * SIDE + 1)
+    y, d = _basis(knots, t) @ c, _basis(knots, t, 1) @ c
+    ty, td = 1e-3 * np.max(np.abs(y)), 1e-3 * np.max(np.abs(d))
+    near = np.abs(t - t_split) <= 1 / (8 * SIDE)
+    ok_d = np.where(t < t_split, d >= -td, d <= td) | near
+    return bool(np.all(y >= -ty) and np.all(ok_d))
+
+
+def fair_waterline(p, area, n, n_stations, q_range, profile):
+    """Control polygon (n, 2) of the fair waterline for the SAC's station ``area``."""
+    knots, greville, _, _, gram = _static(n)
+    L = p.lwl
+    scale = p.awp / (2 * L)
+    A, b = _unit(*_equalities(n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore,
+                              np.tan(np.radians(p.wl_angle_aft)), -np.tan(np.radians(p.wl_angle_fore)),
+                              0.5 * p.awp, 0.5 * p.awp * p.lcf, scale))
+    xi = np.linspace(0, 1, n_stations)[1:-1]
+    lo, hi, possible = breadth_bounds(p, area, xi, q_range, profile)
+    rows = _basis(knots, xi)
+    fin = np.isfinite(hi)
+    tp = np.linspace(0, 1, SAMPLES + 1)
+    G0 = np.concatenate([-_basis(knots, tp), -rows, rows[fin]])
+    h0 = np.concatenate([np.zeros(tp.size), -lo / scale, hi[fin] / scale])
+    G0, h0 = _unit(G0, h0)
+    c, ok = _qp(gram, A, b, G0, h0)
+    tt = np.linspace(0, 1, 8 * SIDE + 1)
+    if not (ok and _one_maximum(c, knots, tt[np.argmax(_basis(knots, tt) @ c)])):
+        best = None
+        for ts in WIDEST:
+            G = np.concatenate([G0, _unit(_shape_rows(knots, ts)[SAMPLES + 1:], np.zeros(2 * SIDE))[0]])
+            h = np.concatenate([h0, np.zeros(2 * SIDE)])
+            ci, oki = _qp(gram, A, b, G, h)
+            if oki and (best is None or ci @ gram @ ci < best[0]):
+                best = (ci @ gram @ ci, ci)
+        ok = best is not None
+        c = best[1] if ok else c
+    c = c * scale
+    c[0], c[-1] = p.wl_halfbreadth_aft, p.wl_halfbreadth_fore
+    return np.stack([L * greville, c], -1), ok and bool(np.all(possible))

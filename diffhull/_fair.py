@@ -1,0 +1,467 @@
+"""Fair curves: the SAC and waterline as fairness-optimal explicit B-splines (``curves="fair"``).
+
+With the control-point abscissae fixed at the Greville abscissae of a uniform clamped knot
+vector (scaled by LWL), X(t) = LWL·t and the curve is an explicit function y(x) whose
+ordinates ``c`` enter every Table 1 constraint linearly: the end values, the end slopes
+(tan αI, −tan αF), ∫y dx and ∫x·y dx, and for the SAC y'(XMAX) = 0. The ordinates minimise
+the fairness energy ∫y''² dx under those equalities and under the ship-shape and station
+conditions as linear inequalities sampled along x:
+
+- SAC: y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL); at every interior station
+  ``q_min ≤ q ≤ q_max`` of Eq. (17), i.e. ``k·b² + f_lo·W ≤ S ≤ k·b² + f_hi·W`` with
+  ``W = 2·T_n·b − 2·k·b²`` and ``f = q/(1 + q)`` (b from the waterline, solved first).
+- Waterline: y ≥ 0; ``k·y ≤ (1 − 0.1)·T_n`` at the stations
+  (Eq. 17 needs T_n > k·B/2); a single widest point: y' ≥ 0 before x_w and ≤ 0 after, with
+  x_w the best of a grid (the curve without that condition is used when it already has one
+  widest point).
+
+Each problem is a small convex QP. A primal–dual interior point in the null space of the
+equalities finds its active set; the KKT system of the equalities and the active inequalities is then solved exactly, so the
+equalities hold to rounding and derivatives (forward and reverse) are those of that linear
+solve: exact wherever the active set does not change.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float
+
+from ._bspline import _basis_numpy, basis
+from ._params import DesignOptions, HullParameters
+
+FAIR_DEGREE = 3
+_SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
+_SIDE = 40  # monotonicity samples on each side of the widest point
+_WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
+_HEAD_MARGIN = 0.1  # k·b ≤ (1 − margin)·T_n
+_MEET_MARGIN = 0.1  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
+_TOL = 1e-9  # feasibility of the polished solution, in the scaled ordinates
+
+
+@functools.lru_cache(maxsize=16)
+def fair_knots(n_ctrl: int) -> tuple[float, ...]:
+    """Uniform clamped cubic knot vector with ``n_ctrl`` control points on [0, 1]."""
+    inner = np.linspace(0.0, 1.0, n_ctrl - FAIR_DEGREE + 1)[1:-1]
+    return tuple([0.0] * (FAIR_DEGREE + 1) + inner.tolist() + [1.0] * (FAIR_DEGREE + 1))
+
+
+@functools.lru_cache(maxsize=16)
+def _static(n_ctrl: int):
+    """Greville abscissae, ∫N_i dt, ∫t·N_i dt and the Gram matrix ∫N_i''·N_j'' dt (exact:
+    Gauss–Legendre with 4 nodes per span)."""
+    knots = np.asarray(fair_knots(n_ctrl))
+    p = FAIR_DEGREE
+    greville = np.array([knots[i + 1 : i + p + 1].mean() for i in range(n_ctrl)])
+    breaks = np.unique(knots)
+    g, w = np.polynomial.legendre.leggauss(4)
+    a, b = breaks[:-1, None], breaks[1:, None]
+    t = (0.5 * (b - a) * g + 0.5 * (a + b)).ravel()
+    wt = (0.5 * (b - a) * w).ravel()
+    n0 = _basis_numpy(knots, p, t, 0)
+    n2 = _basis_numpy(knots, p, t, 2)
+    integral = wt @ n0
+    moment = (wt * t) @ n0
+    gram = (n2 * wt[:, None]).T @ n2
+    return knots, greville, integral, moment, gram
+
+
+def _rows(knots, t, deriv=0) -> Array:
+    return basis(np.asarray(knots), FAIR_DEGREE, t, deriv)
+
+
+def _unit(rows, rhs):
+    """Rows scaled to unit largest entry (the QP's conditioning), with their right sides."""
+    s = jnp.max(jnp.abs(rows), axis=-1)
+    s = jnp.where(s > 0, s, 1.0)
+    return rows / s[..., None], rhs / s
+
+
+class _QP:
+    """``min ½ cᵀHc`` s.t. ``A c = b``, ``G c ≤ h`` (static sizes, arrays traced)."""
+
+    def __init__(self, H, A, b, G, h):
+        self.H, self.A, self.b, self.G, self.h = H, A, b, G, h
+
+
+def _independent(A, G, score, active):
+    """Active inequality rows, most active first, kept only while they are linearly
+    independent of the equalities and the rows kept before (Gram–Schmidt)."""
+    n = A.shape[1]
+    q, _ = jnp.linalg.qr(A.T)
+    basis0 = jnp.zeros((n, n)).at[:, : A.shape[0]].set(q)
+    order = jnp.argsort(-score)
+
+    def body(i, carry):
+        vecs, count, keep = carry
+        j = order[i]
+        g = G[j]
+        r = g - vecs @ (vecs.T @ g)
+        nr = jnp.linalg.norm(r)
+        ok = active[j] & (nr > 1e-7 * jnp.linalg.norm(g)) & (count < n)
+        col = jnp.where(ok, r / jnp.where(ok, nr, 1.0), 0.0)
+        vecs = jax.lax.dynamic_update_slice(vecs, jnp.where(ok, col, vecs[:, jnp.minimum(count, n - 1)])[:, None],
+                                            (0, jnp.minimum(count, n - 1)))
+        return vecs, count + ok.astype(count.dtype), keep.at[j].set(ok)
+
+    init = (basis0, jnp.asarray(A.shape[0]), jnp.zeros(G.shape[0], bool))
+    return jax.lax.fori_loop(0, G.shape[0], body, init)[2]
+
+
+def _kkt(H, A, b, G, h, keep):
+    """Solve the KKT system of the equalities and the kept inequalities (as equalities)."""
+    n, ne, ni = H.shape[0], A.shape[0], G.shape[0]
+    Gk = G * keep[:, None]
+    top = jnp.concatenate([H, A.T, Gk.T], axis=1)
+    mid = jnp.concatenate([A, jnp.zeros((ne, ne + ni))], axis=1)
+    bot = jnp.concatenate([Gk, jnp.zeros((ni, ne)), jnp.diag(jnp.where(keep, 0.0, 1.0))], axis=1)
+    rhs = jnp.concatenate([jnp.zeros(n), b, jnp.where(keep, h, 0.0)])
+    sol = jnp.linalg.solve(jnp.concatenate([top, mid, bot]), rhs)
+    return sol[:n], sol[n + ne :]
+
+
+def _interior_point(Q, q, G, h, iterations: int = 40):
+    """Mehrotra predictor–corrector primal–dual interior point for the strictly convex
+    ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), a fixed number of
+    steps (a lane stops moving once converged). Returns ``(u, s, z, converged)``."""
+    m = G.shape[0]
+    u0 = jnp.linalg.solve(Q, -q)
+    s0 = h - G @ u0
+    s0 = jnp.where(jnp.min(s0) > 0, s0, s0 + 1.0 - jnp.min(s0))
+    z0 = jnp.ones(m)
+
+    def residuals(u, s, z):
+        return Q @ u + q + G.T @ z, G @ u + s - h
+
+    def direction(u, s, z, rd, rp, rc):
+        w = z / s
+        lhs = Q + G.T @ (w[:, None] * G)
+        du = jnp.linalg.solve(lhs, -rd - G.T @ ((z * rp - rc) / s))
+        ds = -rp - G @ du
+        dz = (-rc - z * ds) / s
+        return du, ds, dz
+
+    def max_step(v, dv):
+        ratio = jnp.where(dv < 0, -v / jnp.where(dv < 0, dv, -1.0), jnp.inf)
+        return jnp.minimum(1.0, jnp.min(ratio))
+
+    def step(_, state):
+        u, s, z, done = state
+        rd, rp = residuals(u, s, z)
+        mu = s @ z / m
+        du, ds, dz = direction(u, s, z, rd, rp, s * z)
+        a = jnp.minimum(max_step(s, ds), max_step(z, dz))
+        mu_aff = (s + a * ds) @ (z + a * dz) / m
+        sigma = (mu_aff / mu) ** 3
+        du, ds, dz = direction(u, s, z, rd, rp, s * z + ds * dz - sigma * mu)
+        a = 0.99 * jnp.minimum(max_step(s, ds), max_step(z, dz))
+        new = (u + a * du, s + a * ds, z + a * dz)
+        nrd, nrp = residuals(*new)
+        conv = (jnp.max(jnp.abs(nrd)) < 1e-12) & (jnp.max(jnp.abs(nrp)) < 1e-12) & (new[1] @ new[2] / m < 1e-13)
+        keep = done | ~jnp.all(jnp.isfinite(new[0]))
+        u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
+        return u, s, z, done | conv
+
+    u, s, z, done = jax.lax.fori_loop(0, iterations, step, (u0, s0, z0, jnp.asarray(False)))
+    return u, s, z, done
+
+
+def solve_qp(qp: _QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
+    """Solve ``qp``: `_interior_point` in the null space of the equalities (on
+    gradient-stopped data) finds the active set; the KKT system of the equalities and the
+    active inequalities is then solved exactly, and differentiably. Returns the solution,
+    whether it is verified optimal (feasible to `_TOL`, multipliers ≥ 0), and ½cᵀHc."""
+    H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
+    ne = A.shape[0]
+    qa, ra = jnp.linalg.qr(A.T, mode="complete")
+    Z = qa[:, ne:]
+    c0 = qa[:, :ne] @ jax.scipy.linalg.solve_triangular(ra[:ne].T, b, lower=True)
+    Gz, hz = G @ Z, h - G @ c0
+    # a row that the equalities already fix (e.g. y ≥ 0 where an end value is 0) is
+    # 0 ≤ ±rounding in the null space: drop it from the interior point
+    fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
+    u, s, z, _ = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
+    z = jnp.where(fixed, 0.0, z)
+    keep = _independent(A, G, z - s, z > s)
+    c_s, lam_s = _kkt(H, A, b, G, h, keep)
+    scale = jnp.maximum(1.0, jnp.max(jnp.abs(c_s)))
+    feasible = jnp.all(G @ c_s <= h + _TOL * scale)
+    dual = jnp.all(jnp.where(keep, lam_s, 0.0) >= -_TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam_s))))
+    ok = feasible & dual & jnp.all(jnp.isfinite(c_s))
+    c, _ = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
+    return c, ok, 0.5 * c @ (qp.H @ c)
+
+
+def _equalities(n, L, y0, y1, slope0, slope1, area, moment, scale):
+    """Rows and right sides (scaled ordinates ĉ = c/scale) of the end values, end slopes
+    (dy/dx), ∫y dx and ∫x·y dx."""
+    knots, _, integral, mom, _ = _static(n)
+    ends = jnp.asarray(_rows(knots, jnp.array([0.0, 1.0]), 1))
+    e0 = jnp.zeros(n).at[0].set(1.0)
+    e1 = jnp.zeros(n).at[-1].set(1.0)
+    A = jnp.stack([e0, e1, ends[0], ends[1], jnp.asarray(integral), jnp.asarray(mom)])
+    b = jnp.stack([y0, y1, slope0 * L, slope1 * L, area / L, moment / L**2]) / scale
+    return A, b
+
+
+def _station_xi(options: DesignOptions) -> np.ndarray:
+    return np.linspace(0.0, 1.0, options.n_stations)[1:-1]
+
+
+def _realistic_shape(c, knots, t_split):
+    """Ship-shape test of an explicit curve on a grid 4× finer than the constraints' samples:
+    y ≥ 0, y' ≥ 0 before ``t_split`` and ≤ 0 after, each to 10⁻³ of the largest |y| or |y'|
+    (between samples the sampled constraints can be missed by that much)."""
+    t = jnp.linspace(0.0, 1.0, 8 * _SIDE + 1)
+    y = _rows(knots, t) @ c
+    d = _rows(knots, t, 1) @ c
+    ty = 1e-3 * jnp.max(jnp.abs(y))
+    td = 1e-3 * jnp.max(jnp.abs(d))
+    near = jnp.abs(t - t_split) <= 1.0 / (8 * _SIDE)
+    ok_d = jnp.where(t < t_split, d >= -td, d <= td) | near
+    return jnp.all(y >= -ty) & jnp.all(ok_d)
+
+
+def _shape_rows(knots, t_split):
+    """Inequality rows ``G ĉ ≤ 0`` for y ≥ 0 and one maximum at ``t_split``."""
+    tp = jnp.linspace(0.0, 1.0, _SAMPLES + 1)
+    frac = jnp.linspace(0.0, 1.0, _SIDE + 2)[1:-1]
+    before = t_split * frac
+    after = t_split + (1.0 - t_split) * frac
+    return jnp.concatenate([
+        -_rows(knots, tp),
+        -_rows(knots, before, 1),
+        _rows(knots, after, 1),
+    ])
+
+
+def _bisect_decreasing(phi, lo, hi, iterations: int = 60):
+    """Smallest b in [lo, hi] with phi(b) ≤ 0 for phi decreasing (elementwise), by
+    bisection on gradient-stopped inputs; ``hi`` where phi(hi) > 0."""
+    def body(_, bracket):
+        a, c = bracket
+        m = 0.5 * (a + c)
+        down = phi(m) <= 0
+        return jnp.where(down, a, m), jnp.where(down, m, c)
+
+    _, c = jax.lax.fori_loop(0, iterations, body, (lo, hi))
+    return c
+
+
+def station_breadth_bounds(p: HullParameters, area, options: DesignOptions):
+    """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
+    buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
+    ``options.station_q``, T_n > k·b, and the above-water tangents meeting between C1 and
+    C2 (the waterline tangent's slope m₁ below the chord's; the deck tangent line crossing
+    the waterplane outboard of b), each with a 10 % margin. Returns ``(lo, hi, possible)``:
+    ``possible`` is False where no breadth satisfies them all.
+
+    q(b) and m₁(b)·(y_d − b) decrease with b, so ``lo`` is one bisection; ``hi`` is closed
+    form. Derivatives: one Newton step from the gradient-stopped bisection root (the
+    implicit-function derivative) where the root is interior."""
+    xi = jnp.asarray(_station_xi(options))
+    k = jnp.tan(jnp.deg2rad(p.deadrise_angle(xi)))
+    tn = p.draught - p.centreline(xi)
+    yd, zd = p.deckline_halfbreadth(xi), p.deckline_height(xi)
+    delta = jnp.deg2rad(p.deck_angle(xi))
+    q_min, q_max = options.station_q
+    mu = _HEAD_MARGIN
+    cz = zd - p.draught
+    cot = jnp.cos(delta) / jnp.sin(delta)
+
+    def q_of(b, S, k, tn):
+        den = 2 * tn * b - S - k * b**2
+        return jnp.where(den > 0, (S - k * b**2) / jnp.where(den > 0, den, 1.0), jnp.inf)
+
+    def phi(b, S, k, tn, yd, cz):
+        q = q_of(b, S, k, tn)
+        m1 = k + q * (tn - k * b) / b
+        meet = m1 * jnp.maximum(yd - b, 0.0) / ((1 - _MEET_MARGIN) * cz) - 1.0
+        return jnp.maximum(q / q_max - 1.0, meet)
+
+    # the largest breadth: T_n > k·b, the deck tangent line crossing the waterplane outboard
+    # of b, and q ≥ q_min (q(b) decreases: a bisection)
+    hi = jnp.where(k > 0, (1 - mu) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
+    hi = jnp.minimum(hi, yd - cz * cot - mu * cz)
+    sg = [jax.lax.stop_gradient(v) for v in (area, k, tn, yd, cz)]
+    b_cap = jnp.minimum(jax.lax.stop_gradient(hi), 1e3 * jnp.maximum(jax.lax.stop_gradient(p.lwl), 1.0))
+    b_floor = jnp.full_like(b_cap, 1e-9)
+    b_qmin = _bisect_decreasing(lambda b: q_of(b, *sg[:3]) - q_min, b_floor, b_cap)
+    lo_root = _bisect_decreasing(lambda b: phi(b, *sg), b_floor, b_cap)
+
+    def polish(root, fn, args):
+        f, df = jax.jvp(lambda b: fn(b, *args), (root,), (jnp.ones_like(root),))
+        inner = jnp.isfinite(f) & (df != 0) & (root > b_floor) & (root < b_cap)
+        step = jnp.where(inner, f / jnp.where(inner, df, 1.0), 0.0)
+        return root - jnp.where(inner, step - jax.lax.stop_gradient(step), 0.0)
+
+    args = (area, k, tn, yd, cz)
+    lo = polish(lo_root, phi, args)
+    b_q = polish(b_qmin, lambda b, S, k, tn, yd, cz: q_of(b, S, k, tn) - q_min, args)
+    # a bisection that ends at its cap found no root below it: the bound is the cap itself
+    hi = jnp.where(b_qmin < b_cap, jnp.minimum(hi, b_q), hi)
+    lo = jnp.where(lo_root < b_cap, lo, hi)
+    possible = (phi(lo_root, *sg) <= 1e-9) & (lo <= hi)
+    return lo, hi, possible
+
+
+def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
+    """Half-breadth ordinates of the fair waterline, kept inside `station_breadth_bounds` for
+    the SAC's ``area`` at the interior stations; returns ``(c, ok, realistic, possible)``."""
+    n = options.curve_ctrl
+    knots, _, _, _, gram = _static(n)
+    L = p.lwl
+    scale = p.awp / (2 * L)
+    A, b = _equalities(
+        n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore,
+        jnp.tan(jnp.deg2rad(p.wl_angle_aft)), -jnp.tan(jnp.deg2rad(p.wl_angle_fore)),
+        0.5 * p.awp, 0.5 * p.awp * p.lcf, scale,
+    )
+    A, b = _unit(A, b)
+    H = jnp.asarray(gram / np.max(np.abs(gram)))
+    tp = jnp.linspace(0.0, 1.0, _SAMPLES + 1)
+    xi = jnp.asarray(_station_xi(options))
+    lo, hi, possible = station_breadth_bounds(p, area, options)
+    rows_st = _rows(knots, xi)
+    finite_hi = jnp.isfinite(hi)
+    base_G = jnp.concatenate([-_rows(knots, tp), -rows_st, rows_st * finite_hi[:, None]])
+    base_h = jnp.concatenate([jnp.zeros(tp.shape), -lo / scale, jnp.where(finite_hi, hi, 0.0) / scale])
+
+    def with_split(t_split):
+        G = jnp.concatenate([base_G, _shape_rows(knots, t_split)[_SAMPLES + 1 :]])
+        h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
+        return _QP(H, A, b, *_unit(G, h))
+
+    free = solve_qp(_QP(H, A, b, *_unit(base_G, base_h)))
+    tt = jnp.linspace(0.0, 1.0, 8 * _SIDE + 1)
+    t_free = tt[jnp.argmax(_rows(knots, tt) @ jax.lax.stop_gradient(free[0]))]
+    free_shape = _realistic_shape(free[0], knots, t_free)
+
+    splits = jnp.asarray(_WIDEST)
+    cs, oks, energies = jax.vmap(lambda ts: solve_qp(with_split(ts)))(splits)
+    best = jnp.argmin(jnp.where(oks, energies, jnp.inf))
+    use_free = free[1] & free_shape
+    c = jnp.where(use_free, free[0], cs[best])
+    ok = jnp.where(use_free, True, oks[best])
+    t_split = jnp.where(use_free, t_free, splits[best])
+    realistic = ok & _realistic_shape(c, knots, t_split)
+    c = _exact_ends(c * scale, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
+    return c, ok, realistic, possible
+
+
+def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
+    """Area ordinates of the fair SAC (y ≥ 0, one maximum at XMAX); returns
+    ``(c, ok, realistic)``."""
+    n = options.curve_ctrl
+    knots, _, _, _, gram = _static(n)
+    L = p.lwl
+    scale = p.displacement / L
+    A, b = _equalities(
+        n, L, p.sac_area_aft, p.sac_area_fore,
+        jnp.tan(jnp.deg2rad(p.sac_angle_aft)), -jnp.tan(jnp.deg2rad(p.sac_angle_fore)),
+        p.displacement, p.displacement * p.lcb, scale,
+    )
+    tau = p.x_max / L
+    A = jnp.concatenate([A, _rows(knots, tau[None], 1)])
+    b = jnp.concatenate([b, jnp.zeros(1)])
+    A, b = _unit(A, b)
+    H = jnp.asarray(gram / np.max(np.abs(gram)))
+    G = _shape_rows(knots, tau)
+    h = jnp.zeros(G.shape[0])
+    c, ok, _ = solve_qp(_QP(H, A, b, *_unit(G, h)))
+    realistic = ok & _realistic_shape(c, knots, tau)
+    return _exact_ends(c * scale, p.sac_area_aft, p.sac_area_fore), ok, realistic
+
+
+def _exact_ends(c, aft, fore):
+    """The end ordinates are equalities of the QP: set them to the given values exactly (the
+    KKT solve leaves them within rounding, and a station needs b ≥ 0 exactly at a closed end)."""
+    return c.at[0].set(aft).at[-1].set(fore)
+
+
+def fair_control_points(c: Float[Array, " n"], lwl) -> Float[Array, "n 2"]:
+    """Control polygon (x, y) of an explicit fair curve: x at the Greville abscissae."""
+    greville = jnp.asarray(_static(c.shape[-1])[1])
+    return jnp.stack([lwl * greville, c], axis=-1)
+
+
+def _lp_range(A, b, G, h, row):
+    """[min, max] of ``row·c`` over ``A c = b``, ``G c ≤ h`` (SciPy's HiGHS), or None."""
+    from scipy.optimize import linprog
+
+    out = []
+    for sign in (1.0, -1.0):
+        r = linprog(sign * row, A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=[(None, None)] * row.size)
+        if r.status != 0:
+            return None
+        out.append(sign * r.fun)
+    return out
+
+
+def explain_sac(p: HullParameters, options: DesignOptions) -> str:
+    """Why no fair SAC exists (eager, for the error message): the range of LCB that the
+    other constraints allow, or that they conflict without it."""
+    n = options.curve_ctrl
+    knots, _, _, mom, _ = _static(n)
+    L, disp = float(p.lwl), float(p.displacement)
+    scale = disp / L
+    A, b = (np.asarray(v) for v in _equalities(
+        n, p.lwl, p.sac_area_aft, p.sac_area_fore,
+        jnp.tan(jnp.deg2rad(p.sac_angle_aft)), -jnp.tan(jnp.deg2rad(p.sac_angle_fore)),
+        p.displacement, p.displacement * p.lcb, scale))
+    tau = float(p.x_max) / L
+    A = np.concatenate([A, _basis_numpy(np.asarray(knots), FAIR_DEGREE, np.array([tau]), 1)])
+    b = np.concatenate([b, [0.0]])
+    G = np.asarray(_shape_rows(knots, jnp.asarray(tau)))
+    h = np.zeros(G.shape[0])
+    keep = [i for i in range(A.shape[0]) if i != 5]  # all but the moment
+    rng = _lp_range(A[keep], b[keep], G, h, np.asarray(mom))
+    shape = "areas >= 0, rising to its maximum at x_max and falling after"
+    if rng is None:
+        return (f"no SAC with {shape} has displacement={disp:.6g} m^3 and the end areas "
+                f"(sac_area_aft={float(p.sac_area_aft):.6g}, sac_area_fore={float(p.sac_area_fore):.6g} m^2), "
+                f"end angles (sac_angle_aft={float(p.sac_angle_aft):.6g}, sac_angle_fore="
+                f"{float(p.sac_angle_fore):.6g} deg) and x_max={float(p.x_max):.6g} m")
+    lo, hi = (v * scale * L**2 / disp for v in rng)
+    return (f"the SAC cannot reach lcb={float(p.lcb):.6g} m with {shape}: with displacement="
+            f"{disp:.6g} m^3, x_max={float(p.x_max):.6g} m, the end areas and angles, lcb is "
+            f"allowed in [{lo:.6g}, {hi:.6g}] m")
+
+
+def explain_waterline(p: HullParameters, area, options: DesignOptions) -> str:
+    """Why no fair waterline exists (eager): stations with no buildable breadth, or the
+    range of AWP that the station bounds and the other constraints allow."""
+    xi = _station_xi(options)
+    lo, hi, possible = (np.asarray(v) for v in station_breadth_bounds(p, jnp.asarray(area), options))
+    L = float(p.lwl)
+    bad = np.nonzero(~possible)[0]
+    if bad.size:
+        where = ", ".join(f"x={xi[i] * L:.4g} m (S={float(area[i]):.4g} m^2)" for i in bad[:6])
+        return ("no waterline half-breadth makes these stations buildable (q in options.station_q="
+                f"{options.station_q}, T_n > k*b, the above-water tangents meeting): {where}; change "
+                "the SAC (displacement, lcb, x_max), draught, centreline, deadrise_angle or the deckline")
+    n = options.curve_ctrl
+    knots, _, integral, _, _ = _static(n)
+    scale = float(p.awp) / (2 * L)
+    A, b = (np.asarray(v) for v in _equalities(
+        n, p.lwl, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore,
+        jnp.tan(jnp.deg2rad(p.wl_angle_aft)), -jnp.tan(jnp.deg2rad(p.wl_angle_fore)),
+        0.5 * p.awp, 0.5 * p.awp * p.lcf, scale))
+    rows = _basis_numpy(np.asarray(knots), FAIR_DEGREE, xi, 0)
+    fin = np.isfinite(hi)
+    G = np.concatenate([-rows, rows[fin]])
+    h = np.concatenate([-lo / scale, hi[fin] / scale])
+    tight = np.argsort(hi - lo)[:3]
+    stations = ", ".join(f"x={xi[i] * L:.4g} m [{lo[i]:.3g}, {hi[i]:.3g}] m" for i in tight)
+    keep = [0, 1, 2, 3, 5]  # all but the area
+    rng = _lp_range(A[keep], b[keep], G, h, np.asarray(integral))
+    if rng is None:
+        return (f"the waterline cannot meet lcf={float(p.lcf):.6g} m with its end half-breadths and "
+                f"angles inside the station half-breadth bounds (tightest: {stations})")
+    lo_a, hi_a = (2 * L * scale * v for v in rng)
+    return (f"the waterline cannot reach awp={float(p.awp):.6g} m^2 inside the station half-breadth "
+            f"bounds (tightest: {stations}); with lcf={float(p.lcf):.6g} m, the end half-breadths "
+            f"and angles, awp is allowed in [{lo_a:.6g}, {hi_a:.6g}] m^2")

@@ -1,0 +1,199 @@
+"""Fair curves (``DesignOptions(curves="fair")``): the fairness-optimal SAC and waterline."""
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.interpolate import BSpline
+from scipy.optimize import LinearConstraint, minimize, nnls
+
+import diffhull as dh
+from diffhull import _fair
+from diffhull._sac import solve_sac
+from diffhull._waterline import solve_waterline
+
+FAIR = dh.DesignOptions(curves="fair")
+
+
+@eqx.filter_jit
+def _curves(p, options):
+    sac = solve_sac(p, options)
+    return sac, solve_waterline(p, options, sac=sac)
+
+
+def _explicit(curve, lwl):
+    """The curve as SciPy's y(x): knots scaled by LWL, the control ordinates."""
+    return BSpline(np.asarray(curve.knots) * lwl, np.asarray(curve.control_points[:, 1]), 3)
+
+
+@pytest.fixture(scope="module", params=["patrol_boat", "sailing_ship"])
+def preset_curves(request):
+    p = getattr(dh.presets, request.param)()
+    return p, *_curves(p, FAIR)
+
+
+def test_fair_curves_meet_table1_to_1e10(preset_curves):
+    """Area, moment, end values, end slopes and the SAC's zero slope at XMAX, checked by
+    SciPy's adaptive quadrature and derivatives of the explicit spline y(x)."""
+    p, sac, wl = preset_curves
+    L = float(p.lwl)
+    assert bool(sac.converged) and bool(sac.realistic)
+    assert bool(wl.converged) and bool(wl.realistic)
+    # the x control points are the Greville abscissae: X(t) = L·t exactly
+    t = np.linspace(0, 1, 11)
+    np.testing.assert_allclose(np.asarray(sac.evaluate(t)[:, 0]), L * t, atol=1e-12)
+    y = _explicit(sac, L)
+    brk = sorted(set(np.asarray(sac.knots) * L))
+    area = sum(quad(y, a, b, epsabs=0, epsrel=1e-13)[0] for a, b in zip(brk, brk[1:]))
+    mom = sum(quad(lambda x: x * y(x), a, b, epsabs=0, epsrel=1e-13)[0] for a, b in zip(brk, brk[1:]))
+    disp = float(p.displacement)
+    assert abs(area - disp) < 1e-10 * disp
+    assert abs(mom / area - float(p.lcb)) < 1e-10 * L
+    assert y(0.0) == float(p.sac_area_aft) and y(L) == float(p.sac_area_fore)
+    dy = y.derivative()
+    assert abs(dy(0.0) - np.tan(np.radians(float(p.sac_angle_aft)))) < 1e-10
+    assert abs(dy(L) + np.tan(np.radians(float(p.sac_angle_fore)))) < 1e-10
+    assert abs(dy(float(p.x_max))) < 1e-10 * disp / L
+    xs = np.linspace(0, L, 2001)
+    assert np.argmax(y(xs)) == pytest.approx(np.searchsorted(xs, float(p.x_max)), abs=1)
+
+    w = _explicit(wl, L)
+    area = sum(quad(w, a, b, epsabs=0, epsrel=1e-13)[0] for a, b in zip(brk, brk[1:]))
+    mom = sum(quad(lambda x: x * w(x), a, b, epsabs=0, epsrel=1e-13)[0] for a, b in zip(brk, brk[1:]))
+    awp = float(p.awp)
+    assert abs(2 * area - awp) < 1e-10 * awp
+    assert abs(mom / area - float(p.lcf)) < 1e-10 * L
+    dw = w.derivative()
+    assert abs(dw(0.0) - np.tan(np.radians(float(p.wl_angle_aft)))) < 1e-10
+    assert abs(dw(L) + np.tan(np.radians(float(p.wl_angle_fore)))) < 1e-10
+    assert np.all(w(xs) >= -1e-9)
+
+
+def test_fair_stations_are_buildable(preset_curves):
+    """The station conditions of Sec. 3.3 hold at every station of both presets."""
+    p, _, _ = preset_curves
+    hull = dh.design(p, FAIR, throw=False)
+    assert np.all(np.asarray(hull.stations.problem) == 0)
+    q = np.asarray(hull.stations.q)[1:-1]
+    lo, hi = FAIR.station_q
+    assert np.all(q >= lo * (1 - 1e-9)) and np.all(q <= hi * (1 + 1e-9))
+
+
+def _random_qp(rng, n=6, ne=2, ni=12):
+    m = rng.normal(size=(n, n))
+    H = m @ m.T + 0.1 * np.eye(n)
+    A = rng.normal(size=(ne, n))
+    G = rng.normal(size=(ni, n))
+    c = rng.normal(size=n)  # feasible by construction, with slack: some rows end up active
+    return H, A, A @ c, G, G @ c + rng.uniform(0.0, 0.5, ni), c
+
+
+def _scipy_qp(H, A, b, G, h, start):
+    """SciPy's trust-region interior point (``trust-constr``) as the oracle."""
+    r = minimize(
+        lambda c: 0.5 * c @ H @ c, start, jac=lambda c: H @ c, hess=lambda c: H, method="trust-constr",
+        constraints=[LinearConstraint(A, b, b), LinearConstraint(G, -np.inf, h)],
+        options={"gtol": 1e-12, "xtol": 1e-14, "maxiter": 5000},
+    )
+    assert r.constr_violation < 1e-9
+    return r.x
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
+    rng = np.random.default_rng(seed)
+    H, A, b, G, h, start = _random_qp(rng)
+
+    def solve(b, h):
+        c, ok, _ = _fair.solve_qp(_fair._QP(jnp.asarray(H), jnp.asarray(A), b, jnp.asarray(G), h))
+        return c, ok
+
+    c, ok = jax.jit(solve)(jnp.asarray(b), jnp.asarray(h))
+    assert bool(ok)
+    c = np.asarray(c)
+    np.testing.assert_allclose(c, _scipy_qp(H, A, b, G, h, start), atol=1e-5)  # the oracle's accuracy
+    np.testing.assert_allclose(A @ c, b, atol=1e-12)
+    assert np.all(G @ c <= h + 1e-12)
+    # optimality to rounding: H c + Aᵀμ + G_aᵀλ = 0 with λ ≥ 0 on the active rows (SciPy's NNLS
+    # for λ, μ split into its signs)
+    act = G @ c > h - 1e-9
+    m = np.concatenate([A.T, -A.T, G[act].T], axis=1)
+    _, res = nnls(m, -H @ c)
+    assert res < 1e-10 * np.linalg.norm(H @ c)
+    # forward and reverse derivatives equal central differences (the active set stays)
+    db, dh_ = rng.normal(size=b.shape), rng.normal(size=h.shape)
+    eps = 1e-6
+    fd = (np.asarray(solve(b + eps * db, h + eps * dh_)[0]) - np.asarray(solve(b - eps * db, h - eps * dh_)[0])) / (2 * eps)
+    _, jvp = jax.jvp(lambda b, h: solve(b, h)[0], (jnp.asarray(b), jnp.asarray(h)), (jnp.asarray(db), jnp.asarray(dh_)))
+    np.testing.assert_allclose(np.asarray(jvp), fd, rtol=1e-6, atol=1e-8)
+    c = jnp.asarray(c)
+    w = rng.normal(size=c.shape)
+    gb, gh = jax.grad(lambda b, h: solve(b, h)[0] @ w, argnums=(0, 1))(jnp.asarray(b), jnp.asarray(h))
+    assert float(gb @ db + gh @ dh_) == pytest.approx(float(w @ jvp), rel=1e-10)
+
+
+SCALARS = ("displacement", "lcb", "x_max", "sac_angle_aft", "sac_angle_fore", "lwl", "awp", "lcf",
+           "wl_angle_aft", "wl_angle_fore", "draught")
+
+
+def test_fair_curve_gradients_match_central_differences(preset_curves):
+    """d(SAC and waterline ordinates)/d(every Table 1 scalar) by forward mode against central
+    differences, 1e-6 relative to the derivative's size."""
+    p, _, _ = preset_curves
+
+    def ordinates(values):
+        q = dataclasses.replace(p, **dict(zip(SCALARS, values)))
+        sac, wl = _curves(q, FAIR)
+        return jnp.concatenate([sac.control_points[:, 1], wl.control_points[:, 1]])
+
+    v0 = jnp.asarray([float(getattr(p, n)) for n in SCALARS])
+    jac = np.asarray(jax.jacfwd(ordinates)(v0))
+    for j, name in enumerate(SCALARS):
+        h = 1e-6 * max(1.0, abs(float(v0[j])))
+        e = jnp.zeros_like(v0).at[j].set(h)
+        fd = (np.asarray(ordinates(v0 + e)) - np.asarray(ordinates(v0 - e))) / (2 * h)
+        scale = max(np.max(np.abs(fd)), 1e-3)
+        assert np.max(np.abs(jac[:, j] - fd)) < 1e-6 * scale + 1e-7, name
+
+
+def test_fair_vmap_equals_loop():
+    base = dh.presets.sailing_ship()
+    rng = np.random.default_rng(3)
+    draws = [dataclasses.replace(base, displacement=float(base.displacement) * f, lcb=float(base.lcb) * g)
+             for f, g in rng.uniform(0.97, 1.03, (3, 2))]
+    batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *draws)
+    sac_b, wl_b = jax.vmap(lambda q: _curves(q, FAIR))(batch)
+    for i, d in enumerate(draws):
+        sac, wl = _curves(d, FAIR)
+        np.testing.assert_allclose(np.asarray(sac_b.control_points[i]), np.asarray(sac.control_points), atol=1e-12)
+        np.testing.assert_allclose(np.asarray(wl_b.control_points[i]), np.asarray(wl.control_points), atol=1e-12)
+
+
+def test_fair_widens_the_design_space():
+    """A displacement 8 % above the patrol boat's has no ship-like paper SAC, but a fair one."""
+    p = dataclasses.replace(dh.presets.patrol_boat(), displacement=46.6 * 1.08)
+    assert not bool(solve_sac(p, dh.DesignOptions()).realistic)
+    sac, wl = _curves(p, FAIR)
+    assert bool(sac.realistic) and bool(sac.converged)
+
+
+def test_fair_conflict_is_a_named_design_error():
+    """An LCB no SAC with one maximum at XMAX can reach: SACError naming the allowed range."""
+    p = dataclasses.replace(dh.presets.sailing_ship(), lcb=4.0)
+    with pytest.raises(dh.SACError, match=r"cannot reach lcb=4 m .* lcb is allowed in \["):
+        dh.design(p, FAIR)
+    hull = dh.design(p, FAIR, throw=False)
+    assert int(hull.status) == dh.STATUS.sac_infeasible
+
+
+def test_fair_options_are_checked():
+    with pytest.raises(ValueError, match="options.curves='smooth'"):
+        dh.DesignOptions(curves="smooth")
+    with pytest.raises(ValueError, match="options.curve_ctrl=6"):
+        dh.DesignOptions(curve_ctrl=6)
+    with pytest.raises(ValueError, match="options.station_q"):
+        dh.DesignOptions(station_q=(3.0, 2.0))
