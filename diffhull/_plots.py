@@ -195,12 +195,13 @@ def _unit(a):
     return a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), 1e-300)
 
 
-def _hull_view(ax, skin, azimuth: float, elevation: float):
+def _hull_view(ax, skin, azimuth: float, elevation: float, inches: float):
     """One orthographic view of the closed hull (both sides, deck, end caps) from
-    ``azimuth`` (degrees from +x towards +y) and ``elevation``: hidden surfaces removed
-    by back-face culling and depth order (painter's algorithm); the stations, design
-    waterline and sheer line drawn on the grid edges they are, each in front of the
-    faces beside it. Returns the view's extent (x0, x1, y0, y1) on the screen."""
+    ``azimuth`` (degrees from +x towards +y) and ``elevation``, to be drawn ``inches``
+    wide: hidden surfaces removed by back-face culling and depth order (painter's
+    algorithm); the stations, design waterline and sheer line drawn on the grid edges
+    they are, each in front of the faces beside it, as thin quads (one line width for
+    the whole collection). Returns the view's extent (x0, x1, y0, y1) on the screen."""
     from matplotlib.collections import PolyCollection
 
     P, N, i_wl, st_cols = skin
@@ -213,7 +214,8 @@ def _hull_view(ax, skin, azimuth: float, elevation: float):
     half = _unit(light + eye)
     eps = 1e-9 * float(np.ptp(P[..., 0]))
     mirror = np.array([1.0, -1.0, 1.0])
-    # each entry: (quads (k, 4, 3), face colours (k, 3), depths (k,), line widths, aliased)
+    # each entry: (quads (k, 4, 3), colours (k, 3), depths (k,), line width in points or 0
+    # for a face, antialiased)
     items = []
 
     def faces(quads, normals, base):
@@ -221,7 +223,7 @@ def _hull_view(ax, skin, azimuth: float, elevation: float):
         depth = quads.mean(axis=-2) @ eye
         k = front.ravel()
         c = _shade(base, normals.reshape(-1, 3)[k], light, half)
-        items.append((quads.reshape(-1, 4, 3)[k], c, depth.ravel()[k], 0.4, False))
+        items.append((quads.reshape(-1, 4, 3)[k], c, depth.ravel()[k], 0.0, False))
         return front, depth
 
     def edges(a, b, front_1, depth_1, front_2, depth_2, colour, width):
@@ -268,14 +270,20 @@ def _hull_view(ax, skin, azimuth: float, elevation: float):
     counts = [len(q) for q in quads]
     order = np.argsort(np.concatenate(depth), kind="stable")  # far to near
     verts = np.concatenate(quads)
-    verts = np.stack([verts @ right, verts @ up], axis=-1)[order]
+    verts = np.stack([verts @ right, verts @ up], axis=-1)
+    extent = verts[..., 0].min(), verts[..., 0].max(), verts[..., 1].min(), verts[..., 1].max()
+    # a segment (a, b, b, a) widened across itself to its width less the 0.4 pt edge
+    edge = 0.4
+    half_w = np.maximum(np.repeat(widths, counts) - edge, 0.0) / 144 * (extent[1] - extent[0]) / inches
+    d = verts[:, 1] - verts[:, 0]
+    n = np.stack([-d[:, 1], d[:, 0]], -1) * (half_w / np.maximum(np.linalg.norm(d, axis=-1), 1e-300))[:, None]
+    verts = (verts + np.stack([n, n, -n, -n], axis=1))[order]
     colours = np.concatenate(colours)[order]
     ax.add_collection(PolyCollection(
-        verts, facecolors=colours, edgecolors=colours,
-        linewidths=np.repeat(widths, counts)[order], antialiaseds=np.repeat(smooth, counts)[order],
+        verts, facecolors=colours, edgecolors=colours, linewidths=edge,
+        antialiaseds=np.repeat(smooth, counts)[order],
     ))
-    flat = verts.reshape(-1, 2)
-    return flat[:, 0].min(), flat[:, 0].max(), flat[:, 1].min(), flat[:, 1].max()
+    return extent
 
 
 def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 36, n_v: int = 110):
@@ -294,7 +302,7 @@ def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 36, n_v: int =
     views = []
     for title, azimuth, elevation in _VIEWS:
         ax = fig.add_axes((0, 0, 1, 1))
-        views.append((ax, title, _hull_view(ax, skin, azimuth, elevation)))
+        views.append((ax, title, _hull_view(ax, skin, azimuth, elevation, width * (1 - 2 * pad))))
     # the views stacked at one scale (metres per inch), the widest filling the width
     inner = width * (1 - 2 * pad)
     per_inch = max(x1 - x0 for _, _, (x0, x1, _, _) in views) / inner
