@@ -7,7 +7,8 @@ _jax.config.update("jax_enable_x64", True)
 from . import presets as presets
 from ._bspline import BSplineCurve as BSplineCurve, BSplineSurface as BSplineSurface, basis as basis
 from ._check import Problem as Problem, check as check
-from ._design import Hull as Hull, choose_n_ctrl as choose_n_ctrl, design as design
+from ._design import choose_n_ctrl as choose_n_ctrl, design as design
+from ._hull import Hull as Hull
 from ._errors import (
     STATUS as STATUS,
     ConditioningWarning as ConditioningWarning,
@@ -35,4 +36,4 @@ from ._sweep import SweepResult as SweepResult, design_of_experiments as design_
 from ._waterline import Waterline as Waterline
 from . import resistance as resistance
 
-__version__ = "0.1.0"
+from ._version import __version__ as __version__

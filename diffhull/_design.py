@@ -8,39 +8,16 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float, Int
+from jaxtyping import Array
 
-from ._bspline import BSplineSurface
 from ._errors import STATUS, DesignError, ParameterError
-from ._fit import StationFits, fit_stations
+from ._fit import fit_stations
+from ._hull import Hull
 from ._loft import loft
 from ._params import PROFILE_FIELDS, SCALAR_FIELDS, DesignOptions, HullParameters
-from ._sac import SAC, solve_sac
-from ._stations import Stations, build_stations
-from ._waterline import Waterline, solve_waterline
-
-
-class Hull(eqx.Module):
-    """A designed hull: every stage's result, the surface, and a status code."""
-
-    params: HullParameters
-    """The design's parameters, as given (the targets)."""
-    curve_params: HullParameters
-    """The parameters the SAC and waterline were built from: ``params`` itself, or with
-    displacement, lcb, awp and lcf corrected when ``options.closure`` is on."""
-    sac: SAC
-    waterline: Waterline
-    stations: Stations
-    fits: StationFits
-    surface: BSplineSurface
-    station_v: Float[Array, " n_st"]
-    """Surface parameter v of each station: ``surface.evaluate(u, station_v[i])`` is station i."""
-    status: Int[Array, ""]
-    """`STATUS` code, 0 when every stage succeeded."""
-
-    @property
-    def max_fit_distance(self) -> Float[Array, ""]:
-        return jnp.max(self.fits.max_distance, axis=-1)
+from ._sac import solve_sac
+from ._stations import build_stations
+from ._waterline import solve_waterline
 
 
 def _inputs_finite(params: HullParameters) -> Array:
@@ -188,7 +165,7 @@ def stage_message(hull: Hull, options: DesignOptions, code: int) -> str:
         area = np.asarray(sac.evaluate(param_at_x(sac.control_points, sac.knots, sac.degree, x))[..., 1])
         return explain_waterline(hull.curve_params, area, options)
     if code == STATUS.station_infeasible:
-        from ._check import station_problem_lines
+        from ._rules import station_problem_lines
 
         return "infeasible stations:\n  " + "\n  ".join(station_problem_lines(hull))
     if code == STATUS.fit_tolerance:
@@ -206,7 +183,7 @@ def stage_message(hull: Hull, options: DesignOptions, code: int) -> str:
 def _warn_conditioning(hull: Hull) -> None:
     import warnings
 
-    from ._check import CONDITION_WARN
+    from ._rules import CONDITION_WARN
     from ._errors import ConditioningWarning
 
     for name, solved in (("SAC", hull.sac), ("waterline", hull.waterline)):
@@ -255,7 +232,7 @@ def design(
                     "use jax.vmap for batches"
                 )
     if throw and not traced:
-        from ._check import _parameter_problems
+        from ._rules import _parameter_problems
 
         problems = _parameter_problems(params)
         if problems:

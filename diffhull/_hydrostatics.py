@@ -182,7 +182,7 @@ def _fit_u_knots(surface: BSplineSurface) -> tuple[float, ...] | None:
 def surface_and_draught(surface_or_hull, draught, func: str):
     """``(surface, draught)`` of a `Hull` (draught defaulting to its design draught) or of a
     bare `BSplineSurface` (draught required)."""
-    from ._design import Hull
+    from ._hull import Hull
 
     if isinstance(surface_or_hull, Hull):
         return surface_or_hull.surface, surface_or_hull.params.draught if draught is None else draught

@@ -34,7 +34,7 @@ def hull_mesh(surface_or_hull, *, n_u: int = 48, n_v: int = 240):
     """
     import trimesh
 
-    from ._design import Hull
+    from ._hull import Hull
 
     surface = surface_or_hull.surface if isinstance(surface_or_hull, Hull) else surface_or_hull
     if not isinstance(surface, BSplineSurface):

@@ -17,7 +17,7 @@ from ._params import PROFILE_FIELDS, SCALAR_FIELDS
 
 
 def _versions() -> dict[str, str]:
-    from . import __version__
+    from ._version import __version__
 
     out = {"python": platform.python_version(), "diffhull": __version__}
     for pkg in ("jax", "jaxlib", "equinox", "optimistix", "lineax", "numpy",

@@ -180,7 +180,7 @@ def _parse(text: str, source: str) -> tuple[HullParameters, DesignOptions, set[s
     except ValueError as err:
         raise ParameterError(f"{source}: invalid parameter file: {err}") from None
     params = HullParameters(**values)
-    from ._check import _parameter_problems
+    from ._rules import _parameter_problems
 
     problems = _parameter_problems(params)
     if problems:

@@ -101,7 +101,7 @@ def _program(name: str, jitted, args):
 
 def _key(name: str, args, dyn, static) -> str:
     """Everything the program depends on, as text: the entry's identity."""
-    from . import __version__
+    from ._version import __version__
 
     leaves = jax.tree_util.tree_leaves(dyn)
     device = jax.devices()[0]
