@@ -7,18 +7,18 @@ ordinates ``c`` enter every Table 1 constraint linearly: the end values, the end
 the fairness energy ∫y''² dx under those equalities and under the ship-shape and station
 conditions as linear inequalities sampled along x:
 
-- SAC: y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL); at every interior station
-  ``q_min ≤ q ≤ q_max`` of Eq. (17), i.e. ``k·b² + f_lo·W ≤ S ≤ k·b² + f_hi·W`` with
-  ``W = 2·T_n·b − 2·k·b²`` and ``f = q/(1 + q)`` (b from the waterline, solved first).
-- Waterline: y ≥ 0; ``k·y ≤ (1 − 0.1)·T_n`` at the stations
-  (Eq. 17 needs T_n > k·B/2); a single widest point: y' ≥ 0 before x_w and ≤ 0 after, with
-  x_w the best of a grid (the curve without that condition is used when it already has one
-  widest point).
+- SAC (solved first): y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL).
+- Waterline: y ≥ 0; at every interior station, the half-breadth bounds of
+  `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
+  ``options.station_q``, T_n > k·b, the above-water tangents meeting; 2 % margins); one
+  widest point: the optimum without that condition when it has one, else y' ≥ 0 before
+  x_w and ≤ 0 after, x_w the best of a grid of candidates.
 
-Each problem is a small convex QP. A primal–dual interior point in the null space of the
-equalities finds its active set; the KKT system of the equalities and the active inequalities is then solved exactly, so the
-equalities hold to rounding and derivatives (forward and reverse) are those of that linear
-solve: exact wherever the active set does not change.
+Each problem is a small convex QP. A Mehrotra primal–dual interior point in the null space
+of the equalities finds its active set; the KKT system of the equalities and the active
+inequalities is then solved exactly, so the equalities hold to rounding and derivatives
+(forward and reverse) are those of that linear solve: exact wherever the active set does
+not change.
 """
 
 from __future__ import annotations
@@ -37,8 +37,8 @@ FAIR_DEGREE = 3
 _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
 _SIDE = 40  # monotonicity samples on each side of the widest point
 _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
-_HEAD_MARGIN = 0.1  # k·b ≤ (1 − margin)·T_n
-_MEET_MARGIN = 0.1  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
+_HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
+_MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
 _TOL = 1e-9  # feasibility of the polished solution, in the scaled ordinates
 
 
@@ -70,6 +70,9 @@ def _static(n_ctrl: int):
 
 
 def _rows(knots, t, deriv=0) -> Array:
+    """Basis rows at ``t``: NumPy constants for static ``t`` (no traced basis to compile)."""
+    if isinstance(t, np.ndarray):
+        return jnp.asarray(_basis_numpy(np.asarray(knots), FAIR_DEGREE, t, deriv))
     return basis(np.asarray(knots), FAIR_DEGREE, t, deriv)
 
 
@@ -199,7 +202,7 @@ def _equalities(n, L, y0, y1, slope0, slope1, area, moment, scale):
     """Rows and right sides (scaled ordinates ĉ = c/scale) of the end values, end slopes
     (dy/dx), ∫y dx and ∫x·y dx."""
     knots, _, integral, mom, _ = _static(n)
-    ends = jnp.asarray(_rows(knots, jnp.array([0.0, 1.0]), 1))
+    ends = _rows(knots, np.array([0.0, 1.0]), 1)
     e0 = jnp.zeros(n).at[0].set(1.0)
     e1 = jnp.zeros(n).at[-1].set(1.0)
     A = jnp.stack([e0, e1, ends[0], ends[1], jnp.asarray(integral), jnp.asarray(mom)])
@@ -215,7 +218,7 @@ def _realistic_shape(c, knots, t_split):
     """Ship-shape test of an explicit curve on a grid 4× finer than the constraints' samples:
     y ≥ 0, y' ≥ 0 before ``t_split`` and ≤ 0 after, each to 10⁻³ of the largest |y| or |y'|
     (between samples the sampled constraints can be missed by that much)."""
-    t = jnp.linspace(0.0, 1.0, 8 * _SIDE + 1)
+    t = np.linspace(0.0, 1.0, 8 * _SIDE + 1)
     y = _rows(knots, t) @ c
     d = _rows(knots, t, 1) @ c
     ty = 1e-3 * jnp.max(jnp.abs(y))
@@ -227,8 +230,8 @@ def _realistic_shape(c, knots, t_split):
 
 def _shape_rows(knots, t_split):
     """Inequality rows ``G ĉ ≤ 0`` for y ≥ 0 and one maximum at ``t_split``."""
-    tp = jnp.linspace(0.0, 1.0, _SAMPLES + 1)
-    frac = jnp.linspace(0.0, 1.0, _SIDE + 2)[1:-1]
+    tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
+    frac = np.linspace(0.0, 1.0, _SIDE + 2)[1:-1]
     before = t_split * frac
     after = t_split + (1.0 - t_split) * frac
     return jnp.concatenate([
@@ -256,7 +259,7 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions):
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
     ``options.station_q``, T_n > k·b, and the above-water tangents meeting between C1 and
     C2 (the waterline tangent's slope m₁ below the chord's; the deck tangent line crossing
-    the waterplane outboard of b), each with a 10 % margin. Returns ``(lo, hi, possible)``:
+    the waterplane outboard of b), each with a 2 % margin. Returns ``(lo, hi, possible)``:
     ``possible`` is False where no breadth satisfies them all.
 
     q(b) and m₁(b)·(y_d − b) decrease with b, so ``lo`` is one bisection; ``hi`` is closed
@@ -285,7 +288,7 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions):
     # the largest breadth: T_n > k·b, the deck tangent line crossing the waterplane outboard
     # of b, and q ≥ q_min (q(b) decreases: a bisection)
     hi = jnp.where(k > 0, (1 - mu) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
-    hi = jnp.minimum(hi, yd - cz * cot - mu * cz)
+    hi = jnp.minimum(hi, yd - cz * cot - _MEET_MARGIN * cz)
     sg = [jax.lax.stop_gradient(v) for v in (area, k, tn, yd, cz)]
     b_cap = jnp.minimum(jax.lax.stop_gradient(hi), 1e3 * jnp.maximum(jax.lax.stop_gradient(p.lwl), 1.0))
     b_floor = jnp.full_like(b_cap, 1e-9)
@@ -322,26 +325,31 @@ def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
     )
     A, b = _unit(A, b)
     H = jnp.asarray(gram / np.max(np.abs(gram)))
-    tp = jnp.linspace(0.0, 1.0, _SAMPLES + 1)
-    xi = jnp.asarray(_station_xi(options))
+    tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
+    xi = _station_xi(options)
     lo, hi, possible = station_breadth_bounds(p, area, options)
     rows_st = _rows(knots, xi)
     finite_hi = jnp.isfinite(hi)
     base_G = jnp.concatenate([-_rows(knots, tp), -rows_st, rows_st * finite_hi[:, None]])
     base_h = jnp.concatenate([jnp.zeros(tp.shape), -lo / scale, jnp.where(finite_hi, hi, 0.0) / scale])
 
-    def with_split(t_split):
-        G = jnp.concatenate([base_G, _shape_rows(knots, t_split)[_SAMPLES + 1 :]])
+    def with_split(rows):
+        G = jnp.concatenate([base_G, rows])
         h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
         return _QP(H, A, b, *_unit(G, h))
 
-    free = solve_qp(_QP(H, A, b, *_unit(base_G, base_h)))
-    tt = jnp.linspace(0.0, 1.0, 8 * _SIDE + 1)
-    t_free = tt[jnp.argmax(_rows(knots, tt) @ jax.lax.stop_gradient(free[0]))]
+    # one batch of QPs: without the one-maximum rows (zero rows, which the solver drops),
+    # then with them for every candidate widest point
+    split_rows = jnp.stack([jnp.zeros((2 * _SIDE, n))]
+                           + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
+    cs, oks, energies = jax.vmap(lambda rows: solve_qp(with_split(rows)))(split_rows)
+    free = (cs[0], oks[0])
+    cs, oks, energies = cs[1:], oks[1:], energies[1:]
+    tt = np.linspace(0.0, 1.0, 8 * _SIDE + 1)
+    t_free = jnp.asarray(tt)[jnp.argmax(_rows(knots, tt) @ jax.lax.stop_gradient(free[0]))]
     free_shape = _realistic_shape(free[0], knots, t_free)
 
     splits = jnp.asarray(_WIDEST)
-    cs, oks, energies = jax.vmap(lambda ts: solve_qp(with_split(ts)))(splits)
     best = jnp.argmin(jnp.where(oks, energies, jnp.inf))
     use_free = free[1] & free_shape
     c = jnp.where(use_free, free[0], cs[best])
@@ -415,7 +423,7 @@ def explain_sac(p: HullParameters, options: DesignOptions) -> str:
     tau = float(p.x_max) / L
     A = np.concatenate([A, _basis_numpy(np.asarray(knots), FAIR_DEGREE, np.array([tau]), 1)])
     b = np.concatenate([b, [0.0]])
-    G = np.asarray(_shape_rows(knots, jnp.asarray(tau)))
+    G = np.asarray(_shape_rows(knots, np.float64(tau)))
     h = np.zeros(G.shape[0])
     keep = [i for i in range(A.shape[0]) if i != 5]  # all but the moment
     rng = _lp_range(A[keep], b[keep], G, h, np.asarray(mom))

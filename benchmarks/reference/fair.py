@@ -20,7 +20,7 @@ from .bspline import clamped_uniform_knots
 
 SAMPLES, SIDE = 48, 40
 WIDEST = np.linspace(0.15, 0.85, 15)
-HEAD_MARGIN = MEET_MARGIN = 0.1
+HEAD_MARGIN = MEET_MARGIN = 0.02
 
 
 def _basis(knots, t, deriv=0):
