@@ -347,3 +347,35 @@ def test_fit_is_well_defined_and_reports_non_convergence(preset_hull):
     assert not np.any(np.asarray(short.converged)[curved])
     assert not np.any(np.asarray(short.within_tolerance)[curved])
     assert np.all(np.asarray(short.iterations) <= 1)
+
+
+def test_hydrostatics_derivative_wrt_station_samples_matches_finite_differences(sailing_hull):
+    """Hydrostatics of the lofted fits as a function of every station's samples: the JVP
+    (through the fit's implicit derivative and the foot points') and the reverse mode
+    against central differences in a random direction (ends included)."""
+    import equinox as eqx
+
+    from diffhull._fit import fit_stations
+    from diffhull._loft import loft
+
+    h, o = sailing_hull, dh.DesignOptions()
+    st = h.stations
+
+    def f(points):
+        fits = fit_stations(eqx.tree_at(lambda s: s.points, st, points), o)
+        hy = dh.hydrostatics(loft(fits, o.loft_degree)[0], h.params.draught)
+        return jnp.stack([hy.displacement, hy.lcb, hy.vcb, hy.awp, hy.lcf, hy.wetted_area, hy.kmt])
+
+    x = st.points
+    v = jnp.asarray(np.random.default_rng(4).standard_normal(x.shape)) * 0.01
+    fj = jax.jit(f)
+    step = 1e-5
+    fd = (np.asarray(fj(x + step * v)) - np.asarray(fj(x - step * v))) / (2 * step)
+    y, jv = jax.jit(lambda x, v: jax.jvp(f, (x,), (v,)))(x, v)
+    scale = np.abs(np.asarray(y)) + 1e-3
+    size = np.max(np.abs(fd / scale))
+    assert size > 1e-4
+    np.testing.assert_allclose(np.asarray(jv) / scale, fd / scale, rtol=0, atol=1e-6 * size)
+    c = jnp.asarray(np.random.default_rng(5).standard_normal(y.shape)) / scale
+    (g,) = jax.jit(lambda x, c: jax.vjp(f, x)[1](c))(x, c)
+    assert abs(float(jnp.sum(g * v)) - float(jnp.sum(c * jv))) <= 1e-10 * float(jnp.sum(jnp.abs(c * jv)))
