@@ -130,12 +130,19 @@ def stage_message(hull: Hull, options: DesignOptions, code: int) -> str:
     """What went wrong in the stage that `STATUS` ``code`` names, with the values."""
     p = hull.params
     if code == STATUS.invalid_input:
-        bad = [
-            name
-            for name in SCALAR_FIELDS + PROFILE_FIELDS
-            if not all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree_util.tree_leaves(getattr(p, name)))
-        ]
-        return f"non-finite (NaN or inf) parameter(s): {', '.join(bad)}; all must be finite"
+        def non_finite(q):
+            return [name for name in SCALAR_FIELDS + PROFILE_FIELDS
+                    if not all(np.all(np.isfinite(np.asarray(leaf)))
+                               for leaf in jax.tree_util.tree_leaves(getattr(q, name)))]
+
+        bad = non_finite(p)
+        if bad:
+            return f"non-finite (NaN or inf) parameter(s): {', '.join(bad)}; all must be finite"
+        # finite targets whose closure-corrected curve parameters overflowed
+        grown = non_finite(hull.curve_params)
+        big = sorted(SCALAR_FIELDS, key=lambda n: -abs(float(getattr(p, n))))[:3]
+        return (f"the closure's corrected {', '.join(grown) or 'parameters'} overflowed to NaN or inf; "
+                f"the largest parameters are {_fmt(p, big)}")
     if code in (STATUS.sac_not_converged, STATUS.sac_unrealistic):
         cp = np.asarray(hull.sac.control_points)
         what = "did not converge" if code == STATUS.sac_not_converged else "has no realistic root"

@@ -9,6 +9,11 @@ import numpy as np
 
 from ._params import PROFILE_FIELDS, SCALAR_FIELDS, HullParameters, _hermite
 
+MAGNITUDE = 1e12
+"""Largest allowed |value| of a scalar parameter: the design forms products of up to five
+lengths (moments of inertia, Eq. 8's moment times LWL), which stay finite in float64 far
+beyond it, while 1e308 overflows at once."""
+
 _GRID = np.linspace(0.0, 1.0, 1001)  # ξ = x/LWL where profiles are checked between their nodes
 
 CONDITION_WARN = 1e3
@@ -56,6 +61,9 @@ def _parameter_problems(p: HullParameters) -> list[Problem]:
             bad([name], f"must be a scalar, got shape {v.shape}")
         elif not np.isfinite(v):
             bad([name], f"is {float(v)}; must be finite")
+        elif abs(float(v)) > MAGNITUDE:
+            bad([name], f"= {float(v):.6g}; allowed: |{name}| <= {MAGNITUDE:.0e} (larger values "
+                        "overflow the design's float64 products)")
     for name in PROFILE_FIELDS:
         prof = getattr(p, name)
         for part in ("x", "value"):

@@ -107,3 +107,18 @@ def test_bad_options_and_shapes_raise_at_trace_time():
     p = dataclasses.replace(dh.presets.sailing_ship(), lwl=np.array([20.0, 21.0]))
     with pytest.raises(ValueError, match="lwl"):
         dh.design(p)
+
+
+def test_huge_values_are_a_named_range_error():
+    """lwl = 1e308 (finite, but the design's products overflow) is refused by name, eagerly,
+    by check() and by the parameter-file reader."""
+    from diffhull._paramfile import params_toml, parse_params
+
+    p = dataclasses.replace(dh.presets.patrol_boat(), lwl=1e308)
+    with pytest.raises(dh.ParameterError, match=r"lwl: = 1e\+308; allowed: \|lwl\| <= 1e\+12"):
+        dh.design(p)
+    assert [pr.parameters for pr in dh.check(p)] == [("lwl",)]
+    text = params_toml(dh.presets.patrol_boat()).replace("lwl = 16.7", "lwl = 1e308")
+    assert "lwl = 1e308" in text
+    with pytest.raises(dh.ParameterError, match="lwl"):
+        parse_params(text)
