@@ -298,13 +298,13 @@ def _filon_weights(b: Array, n: int) -> tuple[Array, Array]:
     integ = np.where((m + k) % 2 == 0, 2.0 / (m + k + 1), 0.0) @ lagrange  # ∫ l_j s^m ds
     sign = (-1.0) ** (m // 2)
     big = jnp.abs(b) > switch
-    bs = jnp.where(big, 0.0, b)  # the series' argument, kept small (and its gradient finite)
-    powers = [jnp.ones_like(bs)]
-    for i in range(1, terms):
-        powers.append(powers[-1] * bs / i)  # b^m / m!
-    powers = jnp.stack(powers, -1)
-    small_re = powers @ (np.where(m % 2 == 0, sign, 0.0) * integ)
-    small_im = powers @ (np.where(m % 2 == 1, sign, 0.0) * integ)
+    zero = (b == 0)[..., None]
+    bs = jnp.where(big | (b == 0), 1.0, b)[..., None]  # the series' argument: small, non-zero
+    mm = np.arange(terms)
+    powers = jnp.abs(bs) ** mm * jnp.where(mm % 2 == 1, jnp.sign(bs), 1.0)  # b^m
+    scale = np.array([1.0 / math.factorial(i) for i in mm])[:, None]
+    small_re = jnp.where(zero, integ[0], powers @ (np.where(m % 2 == 0, sign, 0.0) * scale * integ))
+    small_im = jnp.where(zero, 0.0, powers @ (np.where(m % 2 == 1, sign, 0.0) * scale * integ))
     bb = jnp.where(big, b, switch)  # keeps the unused branch (and its gradient) finite
     c, sn = _cis(bb)
     mr, mi = 2 * sn / bb, jnp.zeros_like(bb)
