@@ -8,7 +8,9 @@ the same process, interleaved round by round: a slow spell of the machine hits b
 Timed on the sailing ship, default options: the fit stage and the gradient of its control
 points (batch of stations), a single design and a vmapped batch, hydrostatics forward, one
 reverse-mode gradient, the jacrev of 10 fields, and Michell's wave resistance of a design
-with its gradient. Prints the best time of each and the
+with its gradient; on the Wigley hull, Michell's 21-speed curve, one speed and its gradient
+(the curve's "max rel. diff" is the default quadrature's error against the base's
+values). Prints the best time of each and the
 ratio base ÷ new, then the largest relative difference of the results. ``--only`` keeps the
 cases whose names contain one of the given texts (e.g. ``--only jacrev "design, one"``).
 """
@@ -26,6 +28,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 from _timing import best, copies
+from _wigley import wigley_cases
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = ("displacement", "lcb", "awp", "lcf", "vcb", "kmt", "wetted_area", "cb", "cp", "cm")
@@ -68,6 +71,7 @@ def _cases(dh, batch_size: int):
         "jacrev of 10 fields": (jax.jit(jax.jacrev(hyd)), (p,)),
         "michell, Fn 0.3": (jax.jit(lambda q: michell(design_fn(q, o), speed)), (p,)),
         "grad of michell": (jax.jit(jax.grad(lambda q: michell(design_fn(q, o), speed))), (p,)),
+        **wigley_cases(dh),
     }
 
 

@@ -33,6 +33,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from _timing import copies  # noqa: E402
+from _wigley import wigley_cases  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -124,7 +125,8 @@ def bench_compile_and_gradient(p, opts, repeat, out, do_gradient):
 
 def bench_resistance(p, opts, repeat):
     """Michell's wave resistance (default quadrature, Fn 0.3) and Holtrop & Mennen's total of
-    a design, forward and ``jax.grad`` w.r.t. the parameters, against the design alone."""
+    a design, forward and ``jax.grad`` w.r.t. the parameters, against the design alone; and
+    Michell's on the Wigley hull (`_wigley.py`: 21-speed curve, one speed, its gradient)."""
     from diffhull.resistance import holtrop_mennen_of, michell
 
     speed = 0.3 * float(np.sqrt(9.80665 * float(p.lwl)))
@@ -140,6 +142,14 @@ def bench_resistance(p, opts, repeat):
         out[name] = {"forward_s": t_f, "grad_s": t_g, "forward_over_design": t_f / t_d, "grad_over_forward": t_g / t_f}
         print(f"  {name}: design + objective {1e3 * t_f:.1f} ms ({t_f / t_d:.1f}× the design), "
               f"grad {1e3 * t_g:.1f} ms ({t_g / t_f:.1f}× its forward)", flush=True)
+    wigley = {}
+    for name, (fn, args) in wigley_cases(dh).items():  # Michell on the Wigley hull
+        jax.block_until_ready(fn(*args))
+        wigley[name] = _median(lambda fn=fn, args=args: fn(*args), repeat)
+    one, grad = wigley["Wigley, one speed"], wigley["Wigley, grad of one speed"]
+    out["michell_wigley_s"] = {**wigley, "grad_over_forward": grad / one}
+    print(f"  michell, Wigley: 21-speed curve {1e3 * wigley['Wigley curve, 21 speeds']:.1f} ms, one speed "
+          f"{1e3 * one:.2f} ms, its grad {1e3 * grad:.2f} ms ({grad / one:.1f}× its forward)", flush=True)
     return out
 
 

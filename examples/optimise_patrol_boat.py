@@ -71,15 +71,12 @@ def with_free(x):
     return dataclasses.replace(base, **{n: x[i] for i, n in enumerate(names)})
 
 
-MICHELL = {"lambda_panels": 24}  # enough for Fn >= 0.2: 1e-9 relative to the default 96 (measured)
-
-
 def resistance(hull, speed, hydro=None):
     """R_T = (1 + k1) R_F + R_W in newtons (see the introduction), and its three terms."""
     hydro = dh.hydrostatics(hull) if hydro is None else hydro
     form = holtrop_mennen_of(hull, speed, hydrostatics=hydro).form_factor
     r_f = frictional_resistance(hydro, speed)
-    r_w = michell(hull, speed, **MICHELL)
+    r_w = michell(hull, speed)
     return form * r_f + r_w, (r_f, form, r_w)
 
 
