@@ -63,9 +63,8 @@ def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
     normal equations can be ill-conditioned with many control points and uses SVD;
     ``cond(G_II) = cond(B)²`` for the interior columns B of A. On both presets' stations
     cond(B) ≤ 5.4 with the default 9 control points and ≤ 9.8 with 16, and the fitted
-    control points agree with a QR solution of the same problem (what this function did
-    before) to ≤ 4e-14 m after all sweeps with 6 to 16 control points (both presets;
-    `benchmarks/fit_kernels.py` prints the default case). With 20
+    control points agree with a QR solution of the same problem to ≤ 4e-14 m with 6 to 16
+    control points (both presets; `benchmarks/fit_kernels.py` prints the default case). With 20
     the sailing ship has a station whose B is nearly rank deficient (cond 4e10): there the
     control points are undetermined along a null direction by any method (QR and this
     differ by 0.66 m with the same sample distances to 4e-15 m). If B is rank deficient
@@ -294,9 +293,9 @@ def _foot_points(spline: SpanPolynomials, steps: int, t, points, ctrl):
 def _foot_points_jvp(spline, steps, primals, tangents):
     """The implicit derivative of the foot point, ``dt = −(∂f/∂Q·dQ + ∂f/∂P·dP) / ∂f/∂t``
     at ``f = 0``, per sample; zero for the held ends, a foot point clipped to 0 or 1, or
-    ``∂f/∂t ≤ 0``. Exact for converged foot points, which the fit's are (the projection
-    residual after each sweep's Newton steps is at rounding level from the second sweep
-    on and ≤ 4e-9 in the first, on both presets); the starting ``t`` has no influence.
+    ``∂f/∂t ≤ 0``. Exact for converged foot points, which the fit's reported ones are (the
+    next Newton step is at rounding level on both presets, `benchmarks/projection_residual.py`);
+    the starting ``t`` has no influence.
     Its reverse pass costs one evaluation of ``f``, not the Newton steps unrolled."""
     t, points, ctrl = primals
     _, d_points, d_ctrl = tangents
@@ -319,7 +318,9 @@ def _start(data: _Anchored, spline: SpanPolynomials, steps: int):
     """The start: ``z`` of the linear least squares (`_constrained_lsq`) on the parameters
     ``s``, and ``t`` the foot points of the samples on that curve (``steps`` Newton steps
     of Eq. 20 from ``s``, `_foot_points`)."""
-    p, (*_, alpha, gamma) = _lsq_solve(spline.basis(data.s)[0], data.points, data.d0, data.d1)
+    p = _constrained_lsq(data.s, data.points, data.d0, data.d1, spline)
+    alpha = (p[1] - p[0]) @ data.d0 / (data.d0 @ data.d0)  # P_1 = Q_0 + α·d0
+    gamma = (p[-1] - p[-2]) @ data.d1 / (data.d1 @ data.d1)  # P_{N−1} = Q_n − γ·d1
     t = _foot_points(spline, steps, data.s, data.points, p)
     return jnp.concatenate([jnp.stack([alpha, gamma]), p[2:-2].reshape(-1)]), t
 
@@ -345,7 +346,7 @@ def _step(spline: SpanPolynomials, data: _Anchored, state):
     small = (jnp.max(jnp.abs(dz)) <= FIT_RTOL * data.length) & (jnp.max(jnp.abs(dt)) <= FIT_RTOL)
     z, t, e, blocks = jax.tree_util.tree_map(
         lambda x, y: jnp.where(ok, x, y), (z1, t1, e1, blocks1), (z, t, e, blocks))
-    lam = jnp.where(ok, jnp.maximum(0.01 * lam, 1e-15), jnp.maximum(10.0 * lam, 1e-2))
+    lam = jnp.where(ok, jnp.maximum(0.1 * lam, 1e-15), jnp.maximum(10.0 * lam, 1e-2))
     return z, t, e, blocks, lam, it + 1, small & (state[4] <= 1.0)
 
 
@@ -353,7 +354,7 @@ def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored)
     """Damped Newton (Levenberg–Marquardt) on the joint unknowns ``(z, t)`` from `_start`:
     ``(H + λD) δ = −½∇E`` with the exact Hessian H (`_local`) and D its Gauss–Newton
     diagonal, the ``t_k`` eliminated per sample (`_schur_factor`, `_schur_solve`). A step
-    is taken when it does not raise E (beyond rounding), then λ ← λ/100; else, or when the
+    is taken when it does not raise E (beyond rounding), then λ ← λ/10; else, or when the
     system is not positive definite, the step is refused and λ ← max(10λ, 10⁻²). λ starts
     at 10⁻⁶. Stops on `FIT_RTOL`, or after ``max_iter`` systems. Returns ``z``, ``t``,
     whether it converged and the number of systems solved."""
