@@ -1,5 +1,7 @@
 """End-to-end derivatives: every Hydrostatics field w.r.t. every float parameter."""
 
+import itertools
+
 
 import jax
 import jax.numpy as jnp
@@ -119,3 +121,50 @@ def test_closure_directional_derivatives_match_finite_differences():
         np.testing.assert_allclose(fwd / scale, fd / scale, rtol=1e-5, atol=1e-6)
         g = np.asarray(grad) * d
         assert abs(g.sum() - np.dot(w, fd)) <= 1e-5 * np.sum(np.abs(g))  # relative to the terms' size
+
+
+def test_fair_curves_directional_derivatives_match_finite_differences():
+    """curves='fair', both modes: J·d (jvp) and wᵀJ·d (grad) of the hydrostatics against
+    central differences along random directions over every parameter, at both presets and
+    at up to five ±10 % draws of the patrol boat's Table 1 scalars that give fair curves and
+    buildable stations (of at most 40 tried; one compiled program per preset's parameter
+    structure)."""
+    opts = dh.DesignOptions(curves="fair", n_stations=11, n_ctrl=9, tolerance=1.0)
+    rng = np.random.default_rng(11)
+    patrol = dh.presets.patrol_boat()
+    draws = (perturbed(patrol, rng, 0.10) for _ in range(40))
+    groups = [[dh.presets.sailing_ship()], itertools.chain([patrol], draws)]
+    checked = 0
+    for designs in groups:
+        designs = list(designs) if isinstance(designs, list) else designs
+        head = designs[0] if isinstance(designs, list) else patrol
+        _, unflat, names = _flat(head)
+        jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,)))
+        grad = jax.jit(lambda v, w: jax.grad(lambda u: jnp.dot(w, _vector(unflat(u), opts)))(v))
+        usable = jax.jit(lambda v: (lambda h: h.sac.converged & h.waterline.converged
+                                    & jnp.all(h.stations.feasible))(dh.design(unflat(v), opts, throw=False)))
+        designs = iter(designs)
+        first = next(designs)
+        for p in itertools.chain([first], designs):
+            flat = _flat(p)[0]
+            if not bool(usable(flat)):
+                continue
+            checked += 1
+            if checked > 7:
+                break
+            free = np.array([not (flat[j] == 0.0 and ("sac_area" in n or "wl_halfbreadth" in n
+                                                       or "deckline_halfbreadth.value" in n))
+                             and not (".x[" in n and flat[j] in (0.0, 1.0)) for j, n in enumerate(names)])
+            zero = np.zeros_like(flat)
+            f0 = np.asarray(jvp(flat, zero)[0])
+            scale = np.abs(f0) + 1e-3
+            w = rng.standard_normal(f0.size) / scale
+            g = np.asarray(grad(flat, w))
+            d = rng.standard_normal(flat.size) * free * np.maximum(np.abs(flat), 1.0)
+            h = 1e-6
+            fd = (np.asarray(jvp(flat + h * d, zero)[0]) - np.asarray(jvp(flat - h * d, zero)[0])) / (2 * h)
+            fwd = np.asarray(jvp(flat, d)[1])
+            np.testing.assert_allclose(fwd / scale, fd / scale, rtol=1e-6, atol=1e-6)
+            terms = g * d
+            assert abs(terms.sum() - np.dot(w, fd)) <= 1e-6 * np.sum(np.abs(terms))
+    assert checked >= 3, f"only {checked} designs (both presets included) have fair curves and buildable stations"
