@@ -177,6 +177,13 @@ def stage_message(hull: Hull, options: DesignOptions, code: int) -> str:
         return "infeasible stations:\n  " + "\n  ".join(station_problem_lines(hull))
     if code == STATUS.fit_tolerance:
         md = np.asarray(hull.fits.max_distance)
+        stuck = np.nonzero(~np.asarray(hull.fits.converged))[0]
+        if stuck.size:
+            return (
+                f"station fit did not converge within options.fit_iterations={options.fit_iterations} "
+                f"Newton steps at station(s) {stuck.tolist()} (x={np.round(np.asarray(hull.stations.x)[stuck], 4).tolist()} m); "
+                f"raise options.fit_iterations or options.fit_anchor"
+            )
         worst = int(np.argmax(md))
         return (
             f"station fit misses options.tolerance={options.tolerance} m with options.n_ctrl="

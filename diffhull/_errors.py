@@ -64,7 +64,8 @@ class STATUS:
         "increasing, or negative half-breadths (awp, lcf, wl angles, wl end half-breadths)",
         "a station is infeasible: q <= 0, T_n <= k*B/2, deck below the waterline, or the "
         "above-water tangents do not meet (centreline, deadrise_angle, deckline, deck_angle)",
-        "a fitted station misses options.tolerance; raise options.n_ctrl (see choose_n_ctrl)",
+        "a fitted station misses options.tolerance or its fit did not converge within "
+        "options.fit_iterations; raise options.n_ctrl (see choose_n_ctrl)",
         "the lofted surface is not finite",
         "closure did not converge: the surface cannot be made to meet displacement, lcb, "
         "awp and lcf (options.closure_max_steps)",

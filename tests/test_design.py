@@ -122,3 +122,12 @@ def test_huge_values_are_a_named_range_error():
     assert "lwl = 1e308" in text
     with pytest.raises(dh.ParameterError, match="lwl"):
         parse_params(text)
+
+
+def test_unconverged_fit_is_named():
+    """A fit stopped by options.fit_iterations fails with a FitError that says so."""
+    opts = dh.DesignOptions(fit_iterations=1, n_stations=5)
+    hull = dh.design(dh.presets.sailing_ship(), opts, throw=False)
+    assert not bool(np.all(hull.fits.converged))
+    with pytest.raises(dh.FitError, match=r"did not converge within options.fit_iterations=1"):
+        dh.design(dh.presets.sailing_ship(), opts)
