@@ -178,13 +178,10 @@ def _scaled(x, options):
     return {"y": x["a"] * options[0] + x["b"], "n": x["a"].sum() * options[1]}
 
 
-@pytest.fixture
-def programs(tmp_path, monkeypatch):
-    """An empty exported-program folder and an empty in-process table, and a count of
-    how often `_programs` traced and exported."""
+def _count_exports(monkeypatch) -> dict:
+    """Count the calls of `_programs._export` (each a trace and export) in ``["export"]``."""
     from diffhull import _programs
 
-    monkeypatch.setattr(_programs, "_COMPILED", {})
     calls = {"export": 0}
     export = _programs._export
 
@@ -193,6 +190,17 @@ def programs(tmp_path, monkeypatch):
         return export(*args)
 
     monkeypatch.setattr(_programs, "_export", counted)
+    return calls
+
+
+@pytest.fixture
+def programs(tmp_path, monkeypatch):
+    """An empty exported-program folder and an empty in-process table, and a count of
+    how often `_programs` traced and exported."""
+    from diffhull import _programs
+
+    monkeypatch.setattr(_programs, "_COMPILED", {})
+    calls = _count_exports(monkeypatch)
     folder = tmp_path / "programs"
     with _programs.enabled(folder):
         yield folder, calls
@@ -290,14 +298,7 @@ def test_command_line_files_identical_with_and_without_exported_programs(tmp_pat
 
     from diffhull import _cli, _programs
 
-    calls = {"export": 0}
-    export = _programs._export
-
-    def counted(*args):
-        calls["export"] += 1
-        return export(*args)
-
-    monkeypatch.setattr(_programs, "_export", counted)
+    calls = _count_exports(monkeypatch)
     folder = tmp_path / "programs"
     monkeypatch.setattr(_cli, "PROGRAMS", str(folder))  # an absolute path: used as it is
     argv = ["design", "--no-closure", "--stl-resolution", "12", "40"]
