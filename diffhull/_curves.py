@@ -92,6 +92,11 @@ def param_at_x(
     return t - (xt(t, control_points[:, 0]) - jnp.clip(x, x0, x1)) / d
 
 
+def ordinate_at_x(curve, x: Float[Array, "..."]) -> Float[Array, "..."]:
+    """The ordinate (area or half-breadth) of a solved SAC or waterline at abscissa ``x``."""
+    return curve.evaluate(param_at_x(curve.control_points, curve.knots, curve.degree, x))[..., 1]
+
+
 def solve_root(residual, y0: Float[Array, " 2"], args, options: DesignOptions):
     """Newton on a non-dimensional 2×2 system, bounded steps, ``throw=False``.
 

@@ -164,12 +164,11 @@ def stage_message(hull: Hull, options: DesignOptions, code: int) -> str:
 
         return explain_sac(hull.curve_params, options)
     if code == STATUS.waterline_infeasible:
-        from ._curves import param_at_x
+        from ._curves import ordinate_at_x
         from ._fair import _station_xi, explain_waterline
 
-        sac = hull.sac
         x = hull.curve_params.lwl * np.asarray(_station_xi(options))
-        area = np.asarray(sac.evaluate(param_at_x(sac.control_points, sac.knots, sac.degree, x))[..., 1])
+        area = np.asarray(ordinate_at_x(hull.sac, x))
         return explain_waterline(hull.curve_params, area, options)
     if code == STATUS.station_infeasible:
         from ._rules import station_problem_lines

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
-from ._curves import param_at_x
+from ._curves import ordinate_at_x
 from ._params import DesignOptions, HullParameters
 from ._roots import bracketed_newton
 from ._sac import SAC
@@ -84,9 +84,7 @@ def _even_length_params(lin, head, q, n: int, iterations: int = 40):
 
 def station_offsets(sac: SAC, wl: Waterline, x: Float[Array, " n"]):
     """S(x) and b(x) by solving X(t) = x on the SAC and waterline (Sec. 3.3)."""
-    ts = param_at_x(sac.control_points, sac.knots, sac.degree, x)
-    tw = param_at_x(wl.control_points, wl.knots, wl.degree, x)
-    return sac.evaluate(ts)[..., 1], wl.evaluate(tw)[..., 1]
+    return ordinate_at_x(sac, x), ordinate_at_x(wl, x)
 
 
 def build_stations(

@@ -84,11 +84,11 @@ def solve_waterline(p: HullParameters, options: DesignOptions, sac=None) -> Wate
 
 
 def _fair_waterline(p: HullParameters, sac, options: DesignOptions) -> Waterline:
-    from ._curves import param_at_x
+    from ._curves import ordinate_at_x
     from ._fair import FAIR_DEGREE, _station_xi, fair_control_points, fair_knots, fair_waterline_ordinates
 
     x = p.lwl * jnp.asarray(_station_xi(options))
-    area = sac.evaluate(param_at_x(sac.control_points, sac.knots, sac.degree, x))[..., 1]
+    area = ordinate_at_x(sac, x)
     c, ok, realistic, possible = fair_waterline_ordinates(p, area, options)
     cp = fair_control_points(c, p.lwl)
     knots = fair_knots(options.curve_ctrl)
