@@ -13,7 +13,8 @@ def wigley_cases(dh) -> dict:
     """Michell's R_w of the standard Wigley hull (L = 10 m, B/L = 0.1, T/L = 0.0625, one
     biquadratic patch) at the default quadrature: the 21-speed curve Fn 0.2–1.0
     (`michell_curve` where the version has it, else `jax.vmap` of `michell`), one speed
-    (Fn 0.35) and its `jax.grad` w.r.t. the control net."""
+    (Fn 0.35), its `jax.grad` w.r.t. the control net, and `jax.vmap` of `michell` over the
+    21 speeds (to set per speed beside the one-speed call)."""
     res = importlib.import_module(dh.__name__ + ".resistance")
     length, beam, draught = 10.0, 1.0, 0.625
     cu, cv = (0.0, 1.0, 1.0), (0.0, 2.0, 0.0)
@@ -39,6 +40,7 @@ def wigley_cases(dh) -> dict:
     one = 0.35 * (9.80665 * length) ** 0.5
     return {
         "Wigley curve, 21 speeds": (jax.jit(curve), (cp,)),
+        "Wigley, vmap of michell over 21 speeds": (jax.jit(jax.vmap(lambda u: rw(cp, u))), (speeds,)),
         "Wigley, one speed": (jax.jit(lambda c: rw(c, one)), (cp,)),
         "Wigley, grad of one speed": (jax.jit(jax.grad(lambda c: rw(c, one))), (cp,)),
     }

@@ -142,14 +142,24 @@ def bench_resistance(p, opts, repeat):
         out[name] = {"forward_s": t_f, "grad_s": t_g, "forward_over_design": t_f / t_d, "grad_over_forward": t_g / t_f}
         print(f"  {name}: design + objective {1e3 * t_f:.1f} ms ({t_f / t_d:.1f}× the design), "
               f"grad {1e3 * t_g:.1f} ms ({t_g / t_f:.1f}× its forward)", flush=True)
+    hull = dh.design(p, opts)
+    speeds = jnp.linspace(0.15, 1.0, 21) * float(np.sqrt(9.80665 * float(p.lwl)))
+    one = jax.jit(lambda u: michell(hull, u)).lower(speeds[0]).compile()
+    many = jax.jit(jax.vmap(lambda u: michell(hull, u))).lower(speeds).compile()
+    t_one, t_many = _median(lambda: one(speed), repeat), _median(lambda: many(speeds), repeat) / 21
+    out["michell_vmap_per_speed_over_one"] = t_many / t_one
+    print(f"  michell on the design: one speed {1e3 * t_one:.1f} ms, vmap over 21 speeds "
+          f"{1e3 * t_many:.1f} ms per speed ({t_many / t_one:.2f}× one)", flush=True)
     wigley = {}
     for name, (fn, args) in wigley_cases(dh).items():  # Michell on the Wigley hull
         jax.block_until_ready(fn(*args))
         wigley[name] = _median(lambda fn=fn, args=args: fn(*args), repeat)
     one, grad = wigley["Wigley, one speed"], wigley["Wigley, grad of one speed"]
-    out["michell_wigley_s"] = {**wigley, "grad_over_forward": grad / one}
+    per_speed = wigley["Wigley, vmap of michell over 21 speeds"] / 21
+    out["michell_wigley_s"] = {**wigley, "grad_over_forward": grad / one, "vmap_per_speed_over_one": per_speed / one}
     print(f"  michell, Wigley: 21-speed curve {1e3 * wigley['Wigley curve, 21 speeds']:.1f} ms, one speed "
-          f"{1e3 * one:.2f} ms, its grad {1e3 * grad:.2f} ms ({grad / one:.1f}× its forward)", flush=True)
+          f"{1e3 * one:.2f} ms, its grad {1e3 * grad:.2f} ms ({grad / one:.1f}× its forward), "
+          f"vmap over 21 speeds {1e3 * per_speed:.2f} ms per speed ({per_speed / one:.2f}× one)", flush=True)
     return out
 
 

@@ -246,6 +246,41 @@ def test_vmap_equals_loop(wigley):
     np.testing.assert_allclose(batched, loop, rtol=1e-12)
 
 
+def test_vmap_over_speeds_is_the_batched_curve_with_its_derivatives(wigley, monkeypatch):
+    """`jax.vmap` of `michell` over speeds alone runs `michell_curve`'s batches of speeds
+    (`_resistance_batch`, not a plain vmap of the single-speed program); its jvp and
+    gradients stay those of single calls; batches of water densities or of hulls equal
+    loops."""
+    calls = []
+    inner = michell_module._resistance_batch
+    monkeypatch.setattr(michell_module, "_resistance_batch", lambda *a: calls.append(1) or inner(*a))
+    us = jnp.asarray(speed(np.array([0.2, 0.3, 0.45, 0.6, 0.8])))
+    batched = _batched(wigley, T)(us)
+    assert calls, "vmap over speeds did not take the batched rule"
+    curve = dh.resistance.michell_curve(wigley, us, draught=T).resistance
+    np.testing.assert_allclose(np.asarray(batched), np.asarray(curve), rtol=1e-14)
+    us = us[1:4]
+
+    def rw(cp, u, **kw):
+        return michell(_with_net(wigley, cp), u, draught=T, **kw)
+
+    cp = wigley.control_points
+    grad = jax.grad(lambda c: jnp.sum(jax.vmap(lambda u: rw(c, u))(us)))(cp)
+    loop = sum(jax.grad(rw)(cp, u) for u in us)
+    np.testing.assert_allclose(grad, loop, rtol=1e-12, atol=1e-14 * np.max(np.abs(loop)))
+    tangent = jnp.ones_like(cp)
+    jvp = jax.jvp(lambda c: jax.vmap(lambda u: rw(c, u))(us), (cp,), (tangent,))[1]
+    np.testing.assert_allclose(jvp, [jax.jvp(lambda c, u=u: rw(c, u), (cp,), (tangent,))[1] for u in us], rtol=1e-12)
+    d_speed = jax.vmap(jax.grad(rw, argnums=1), in_axes=(None, 0))(cp, us)
+    np.testing.assert_allclose(d_speed, [jax.grad(rw, argnums=1)(cp, u) for u in us], rtol=1e-12)
+    rhos = jnp.array([1000.0, 1025.0])
+    np.testing.assert_allclose(jax.vmap(lambda r: rw(cp, us[1], rho=r))(rhos),
+                               [rw(cp, us[1], rho=r) for r in rhos], rtol=1e-13)
+    scales = jnp.array([1.0, 1.02])
+    np.testing.assert_allclose(jax.vmap(lambda k: rw(cp * k, us[1]))(scales),
+                               [rw(cp * k, us[1]) for k in scales], rtol=1e-12)
+
+
 def test_jit_does_not_retrace_across_speeds(wigley, monkeypatch):
     calls = []
     inner = michell_module._filon_weights

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import equinox as eqx
@@ -96,9 +97,10 @@ def michell(
       ints, `lambda_max` a float; see **Quadrature**).
 
     **Returns:** R_w [N], a scalar. Jit-compiled (new speeds, draughts and control points
-    do not retrace), `jax.vmap`-able over speeds, differentiable w.r.t. the control net
-    (so to the design parameters), the speed and the draught. For many speeds of one
-    hull, `michell_curve` shares the speed-independent work.
+    do not retrace), differentiable w.r.t. the control net (so to the design parameters),
+    the speed and the draught, and `jax.vmap`-able: a vmap over the speed alone computes
+    the speed-independent work once and integrates the speeds in `michell_curve`'s
+    batches, so it costs per speed no more than one call.
 
     **Formula** (Michell 1898, in the standard form of e.g. Tuck 1989 and Newman 1977,
     ch. 6, for a hull y = ±Y(x, z); R_w is the resistance of both sides together):
@@ -526,10 +528,57 @@ def _checked(rw, speed, nodes: _Nodes, func: str):
     return eqx.error_if(rw, ~jnp.all(jnp.isfinite(rw)), f"{func}: non-finite wave resistance")
 
 
+def _resistance_batch(nodes: _Nodes, speeds, rho, g, outer) -> Array:
+    """`_resistance` at each of ``speeds``, in `jax.lax.map` batches of speeds whose
+    working set is at most `_BATCH_ELEMS` elements (all at once it outgrows the caches)."""
+    lambda_panels, _, n_kappa, n_x = outer
+    work = _T_NODES * lambda_panels * nodes.xc.size * n_x * (n_kappa or nodes.wgt.shape[-1])
+    batch = max(1, min(speeds.shape[0], _BATCH_ELEMS // work))
+    return jax.lax.map(lambda u: _resistance(nodes, u, rho, g, *outer), speeds, batch_size=batch)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(4,))
+def _resistance_at(nodes: _Nodes, speed, rho, g, outer) -> Array:
+    """`_resistance`, whose `jax.vmap` over the speed alone is `_resistance_batch` (a
+    vmapped `michell` costs per speed what `michell_curve` does) and whose derivatives
+    are `_resistance`'s (a `custom_vmap` alone has no reverse mode)."""
+    return _batched_over_speeds(outer)(nodes, speed, rho, g)
+
+
+@_resistance_at.defjvp
+def _resistance_at_jvp(outer, primals, tangents):
+    return jax.jvp(lambda *a: _resistance(*a, *outer), primals, tangents)
+
+
+@functools.lru_cache(maxsize=16)
+def _batched_over_speeds(outer):
+    """`_resistance` for the quadrature ``outer``, with the batching rule of `_resistance_at`:
+    speeds alone in `_resistance_batch`; densities or gravities too, one at a time; a
+    batch of hulls as a plain vmap."""
+
+    def plain(nodes, speed, rho, g):
+        return _resistance(nodes, speed, rho, g, *outer)
+
+    fun = jax.custom_batching.custom_vmap(plain)
+
+    @fun.def_vmap
+    def rule(axis_size, in_batched, nodes, speed, rho, g):
+        if any(jax.tree_util.tree_leaves(in_batched[0])):
+            axes = jax.tree_util.tree_map(lambda b: 0 if b else None, tuple(in_batched))
+            return jax.vmap(plain, in_axes=axes)(nodes, speed, rho, g), True
+        if in_batched[2] or in_batched[3]:
+            args = tuple(x if b else jnp.broadcast_to(x, (axis_size,))
+                         for x, b in zip((speed, rho, g), in_batched[1:]))  # fmt: skip
+            return jax.lax.map(lambda a: plain(nodes, *a), args), True
+        return _resistance_batch(nodes, speed, rho, g, outer), True
+
+    return fun
+
+
 @eqx.filter_jit
 def _michell(surface: BSplineSurface, speed, draught, rho, g, geometry, outer, u_knots) -> Array:
     nodes = jax.lax.optimization_barrier(_nodes(surface, draught, *geometry, u_knots))
-    return _checked(_resistance(nodes, speed, rho, g, *outer), speed, nodes, "michell")
+    return _checked(_resistance_at(nodes, speed, rho, g, outer), speed, nodes, "michell")
 
 
 @eqx.filter_jit
@@ -537,8 +586,4 @@ def _michell_curve(
     surface: BSplineSurface, speeds, draught, rho, g, geometry, outer, u_knots
 ) -> Array:
     nodes = jax.lax.optimization_barrier(_nodes(surface, draught, *geometry, u_knots))
-    lambda_panels, _, n_kappa, n_x = outer
-    work = _T_NODES * lambda_panels * nodes.xc.size * n_x * (n_kappa or nodes.wgt.shape[-1])
-    batch = max(1, min(speeds.shape[0], _BATCH_ELEMS // work))  # speeds vectorised at once
-    rw = jax.lax.map(lambda u: _resistance(nodes, u, rho, g, *outer), speeds, batch_size=batch)
-    return _checked(rw, speeds, nodes, "michell_curve")
+    return _checked(_resistance_batch(nodes, speeds, rho, g, outer), speeds, nodes, "michell_curve")
