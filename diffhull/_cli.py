@@ -83,7 +83,7 @@ def _summary(hull, options, hydro) -> str:
 
 
 WRITER_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.collections",
-                  "trimesh", "OCP.STEPControl")
+                  "OCP.STEPControl")
 """What `write_outputs` imports (OpenCASCADE only with ``diffhull[cad]``)."""
 
 

@@ -19,21 +19,8 @@ def _quads(a, b, c, d, flip=None):
     return np.concatenate([t1, t2])
 
 
-def hull_mesh(surface_or_hull, *, n_u: int = 48, n_v: int = 240):
-    """The closed solid bounded by the surface, its mirror image, the deck and the ends.
-
-    The starboard surface (u keel → deck, v aft → fore) is sampled on an ``n_u × n_v``
-    grid of parameters; each iso-v section and its mirror image form a closed loop
-    (keel, starboard side, deck edge, port side), consecutive loops are joined by
-    quads, and the end loops are closed by flat caps (the transom; at a stem the cap
-    collapses to a line and vanishes). The deck is flat across, at the deck edge.
-    Coincident vertices (the keel and a stem on the centreplane) are merged and the
-    zero-area triangles they leave are dropped, as are triangle pairs lying in the
-    centreplane back to back. Returns a ``trimesh.Trimesh`` with
-    outward normals; raises ``ValueError`` if the result is not watertight.
-    """
-    import trimesh
-
+def _closed_mesh(surface_or_hull, n_u: int, n_v: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices (V, 3), faces (F, 3))`` of `hull_mesh`, in NumPy alone."""
     from ._hull import Hull
 
     surface = surface_or_hull.surface if isinstance(surface_or_hull, Hull) else surface_or_hull
@@ -61,26 +48,70 @@ def hull_mesh(surface_or_hull, *, n_u: int = 48, n_v: int = 240):
     aft = _quads(pid[i0, 0], pid[i1, 0], sid[i1, 0], sid[i0, 0])
     fore = _quads(sid[i0, -1], sid[i1, -1], pid[i1, -1], pid[i0, -1])
     faces = np.concatenate([tube, aft, fore])
-    mesh = trimesh.Trimesh(verts, faces, process=False)
-    mesh.merge_vertices()
-    mesh.update_faces(mesh.nondegenerate_faces())
+
+    # merge vertices equal to 1e-8 m (the keel and a stem, on the centreplane)
+    _, first, inverse = np.unique(
+        np.round(verts / _MERGE).astype(np.int64), axis=0, return_index=True, return_inverse=True
+    )
+    verts, faces = verts[first], inverse.ravel()[faces]
+    # drop the triangles this collapsed: repeated corners, or thinner than 1e-8 m
+    tri = verts[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    longest = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=-1), axis=1)
+    distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    faces = faces[distinct & (np.linalg.norm(cross, axis=1) > _MERGE * longest)]
     # a triangle lying in the centreplane (keel and stem meeting) comes with its mirror
     # image, the same vertices in the opposite order: a zero-thickness fin; drop both
-    _, inverse, counts = np.unique(np.sort(mesh.faces, axis=1), axis=0, return_inverse=True, return_counts=True)
-    mesh.update_faces(counts[inverse.ravel()] == 1)
-    mesh.remove_unreferenced_vertices()
-    if mesh.volume < 0:
-        mesh.invert()
-    if not (mesh.is_watertight and mesh.is_winding_consistent):
+    _, inverse, counts = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True, return_counts=True)
+    faces = faces[counts[inverse.ravel()] == 1]
+    used, faces = np.unique(faces, return_inverse=True)
+    verts, faces = verts[used], faces.reshape(-1, 3)
+    tri = verts[faces]
+    if np.sum(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))) < 0:
+        faces = faces[:, ::-1]  # the volume is positive with outward normals
+    # closed and consistently wound: every directed edge once, its reverse once
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    directed = np.unique(edges, axis=0).shape[0] == edges.shape[0]
+    _, counts = np.unique(np.sort(edges, axis=1), axis=0, return_counts=True)
+    if not (directed and np.all(counts == 2)):
         raise ValueError(
             "the hull mesh is not closed: the surface's ends or keel do not meet the "
             "centreplane/deck as a symmetric starboard hull surface should"
         )
-    return mesh
+    return verts, faces
+
+
+_MERGE = 1e-8  # m: vertices closer merge, triangles thinner are dropped
+
+
+def hull_mesh(surface_or_hull, *, n_u: int = 48, n_v: int = 240):
+    """The closed solid bounded by the surface, its mirror image, the deck and the ends.
+
+    The starboard surface (u keel → deck, v aft → fore) is sampled on an ``n_u × n_v``
+    grid of parameters; each iso-v section and its mirror image form a closed loop
+    (keel, starboard side, deck edge, port side), consecutive loops are joined by
+    quads, and the end loops are closed by flat caps (the transom; at a stem the cap
+    collapses to a line and vanishes). The deck is flat across, at the deck edge.
+    Vertices within 1e-8 m (the keel and a stem on the centreplane) are merged and the
+    degenerate triangles they leave are dropped, as are triangle pairs lying in the
+    centreplane back to back. Returns a ``trimesh.Trimesh`` with outward normals;
+    raises ``ValueError`` if the result is not closed and consistently wound.
+    """
+    import trimesh
+
+    verts, faces = _closed_mesh(surface_or_hull, n_u, n_v)
+    return trimesh.Trimesh(verts, faces, process=False)
 
 
 def write_stl(surface_or_hull, path: str | Path, *, n_u: int = 48, n_v: int = 240) -> Path:
-    """Write `hull_mesh` as a binary STL file (metres) through ``trimesh``."""
+    """Write `hull_mesh` as a binary STL file (metres; float32 unit normals and vertices)."""
     path = Path(path)
-    hull_mesh(surface_or_hull, n_u=n_u, n_v=n_v).export(str(path), file_type="stl")
+    verts, faces = _closed_mesh(surface_or_hull, n_u, n_v)
+    tri = verts[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    rows = np.zeros(len(faces), dtype=[("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
+    rows["normal"], rows["vertices"] = normal, tri
+    header = b"diffhull hull mesh, metres".ljust(80, b" ")
+    path.write_bytes(header + np.uint32(len(faces)).tobytes() + rows.tobytes())
     return path

@@ -96,6 +96,22 @@ def test_stl_closed_outward_and_displacement(preset_hull, tmp_path):
     assert abs(below.volume - disp) <= 1e-3 * disp
 
 
+def test_stl_file_is_trimesh_binary_stl_of_the_mesh(patrol_hull, tmp_path):
+    """`write_stl` writes (without trimesh) what trimesh's exporter writes for `hull_mesh`."""
+    import trimesh
+
+    mesh = dh.hull_mesh(patrol_hull, n_u=12, n_v=40)
+    ours = dh.write_stl(patrol_hull, tmp_path / "ours.stl", n_u=12, n_v=40).read_bytes()
+    theirs = trimesh.exchange.stl.export_stl(mesh)
+    row = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
+    assert len(ours) == len(theirs) == 84 + row.itemsize * len(mesh.faces)
+    assert ours[80:84] == theirs[80:84]  # the triangle count
+    a, b = np.frombuffer(ours[84:], row), np.frombuffer(theirs[84:], row)
+    np.testing.assert_array_equal(a["vertices"], b["vertices"])
+    np.testing.assert_allclose(a["normal"], b["normal"], atol=1e-6)
+    assert not a["attr"].any()
+
+
 def test_stl_resolution_is_settable(patrol_hull):
     coarse = dh.hull_mesh(patrol_hull, n_u=12, n_v=40)
     fine = dh.hull_mesh(patrol_hull, n_u=24, n_v=80)
