@@ -1,6 +1,14 @@
+import os
+
+# The tests check values, not speed, and most of their time is XLA compiling programs that
+# run once: compile them at LLVM optimisation level 0 (a whole-pipeline gradient test: 40 s
+# -> 25 s). Set before JAX starts its CPU backend; a flag given in XLA_FLAGS is kept.
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+
 import atexit
 import dataclasses
-import os
+import gc
 import shutil
 import tempfile
 
@@ -20,6 +28,36 @@ if "DIFFHULL_CACHE_DIR" not in os.environ:
     _CACHE = tempfile.mkdtemp(prefix="diffhull-test-cache-")
     os.environ["DIFFHULL_CACHE_DIR"] = _CACHE
     atexit.register(shutil.rmtree, _CACHE, True)
+
+
+def _mapped_regions() -> int:
+    try:
+        with open("/proc/self/maps") as fh:
+            return sum(1 for _ in fh)
+    except OSError:  # not Linux
+        return 0
+
+
+def _map_limit() -> int:
+    try:
+        with open("/proc/sys/vm/max_map_count") as fh:
+            return int(fh.read())
+    except (OSError, ValueError):
+        return 65530
+
+
+MAP_BUDGET = _map_limit() // 2
+"""Every program XLA:CPU compiles keeps a few memory mappings of its machine code for as
+long as JAX's caches hold it; the whole suite in one process compiles enough of them to
+pass the kernel's ``vm.max_map_count`` (65530 by default), where the next compilation
+crashes the process. Past half of it, a test's teardown empties JAX's caches."""
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):
+    if _mapped_regions() > MAP_BUDGET:
+        jax.clear_caches()
+        gc.collect()
 
 
 def pytest_addoption(parser):

@@ -25,7 +25,7 @@ def _leaves_and_names(params):
     return leaves, treedef, paths
 
 
-@pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
+@pytest.mark.parametrize("preset", ["sailing_ship", pytest.param("patrol_boat", marks=pytest.mark.slow)])
 def test_grad_matches_central_differences_for_every_float_parameter(preset):
     params = getattr(dh.presets, preset)()
     f = jax.jit(lambda p: _scalar(dh.design(p, OPTS)))

@@ -123,12 +123,15 @@ def test_closure_directional_derivatives_match_finite_differences():
         assert abs(g.sum() - np.dot(w, fd)) <= 1e-5 * np.sum(np.abs(g))  # relative to the terms' size
 
 
+@pytest.mark.slow
 def test_fair_curves_directional_derivatives_match_finite_differences():
     """curves='fair', both modes: J·d (jvp) and wᵀJ·d (grad) of the hydrostatics against
     central differences along random directions over every parameter, at both presets and
     at up to five ±10 % draws of the patrol boat's Table 1 scalars that give fair curves and
     buildable stations (of at most 40 tried; one compiled program per preset's parameter
-    structure)."""
+    structure). --slow only (over two minutes): the default suite checks the fair curves'
+    derivatives against differences (tests/test_fair.py) and the pipeline's below the
+    curves (the Jacobians above)."""
     opts = dh.DesignOptions(curves="fair", n_stations=11, n_ctrl=9, tolerance=1.0)
     rng = np.random.default_rng(11)
     patrol = dh.presets.patrol_boat()

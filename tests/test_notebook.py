@@ -32,6 +32,7 @@ def test_notebook_matches_its_script():
     assert _code(committed) == _code(notebook(SCRIPT)), "re-run examples/to_notebook.py"
 
 
+@pytest.mark.slow
 def test_notebook_executes(monkeypatch):
     from nbclient import NotebookClient
 
