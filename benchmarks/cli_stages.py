@@ -111,7 +111,7 @@ def compare(args) -> None:
             runs[name, "cold"].append(_stages(repo, cache, args.no_closure))
             runs[name, "warm"].append(_stages(repo, cache, args.no_closure))
             env = dict(os.environ, DIFFHULL_CACHE_DIR=cache, PYTHONPATH=repo)
-            cli = [sys.executable, "-c", "import sys; from diffhull._cli import main; sys.exit(main())",
+            cli = [sys.executable, "-c", "import sys; from diffhull import _cli; sys.exit(_cli.console() if hasattr(_cli, 'console') else _cli.main())",
                    "design", "--out", str(work / "out"), *flags]
             bare.append(_wall([sys.executable, "-c", BARE], env))
             command[name].append(_wall(cli, env))

@@ -277,5 +277,17 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def console() -> None:
+    """The ``diffhull`` command: `main`, then the process ends without tearing down the
+    interpreter (destroying XLA's compiled programs and the imported libraries costs about
+    half a second; every file is written and closed by then)."""
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -86,6 +86,21 @@ def test_infeasible_design_exits_nonzero_with_the_reason(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_console_command_flushes_its_output_and_returns_the_exit_code(tmp_path):
+    """The ``diffhull`` entry point ends the process with os._exit after `main`: all of
+    stdout and stderr still arrive, and the exit code is main's."""
+    import subprocess
+    import sys
+
+    run = [sys.executable, "-c", "import sys; sys.argv[0] = 'diffhull'; from diffhull._cli import console; console()"]
+    ok = subprocess.run(run + ["params", "--preset", "sailing-ship"], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    p, _ = dh.parse_params(ok.stdout)  # the whole file came through
+    assert _same(p, dh.presets.sailing_ship())
+    bad = subprocess.run(run + ["design", "--params", str(tmp_path / "missing.toml")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "cannot read parameter file" in bad.stderr
+
+
 def test_help_on_every_subcommand(capsys):
     for argv in (["--help"], ["design", "--help"], ["hydrostatics", "--help"], ["params", "--help"]):
         with pytest.raises(SystemExit) as info:
