@@ -50,10 +50,12 @@ def _closed_mesh(surface_or_hull, n_u: int, n_v: int) -> tuple[np.ndarray, np.nd
     faces = np.concatenate([tube, aft, fore])
 
     # merge vertices equal to 1e-8 m (the keel and a stem, on the centreplane)
-    _, first, inverse = np.unique(
-        np.round(verts / _MERGE).astype(np.int64), axis=0, return_index=True, return_inverse=True
-    )
-    verts, faces = verts[first], inverse.ravel()[faces]
+    key = np.round(verts / _MERGE).astype(np.int64)
+    order = np.lexsort(key.T[::-1])
+    new = np.concatenate([[True], np.any(np.diff(key[order], axis=0) != 0, axis=1)])
+    inverse = np.empty(len(verts), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    verts, faces = verts[order[new]], inverse[faces]
     # drop the triangles this collapsed: repeated corners, or thinner than 1e-8 m
     tri = verts[faces]
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -62,17 +64,22 @@ def _closed_mesh(surface_or_hull, n_u: int, n_v: int) -> tuple[np.ndarray, np.nd
     faces = faces[distinct & (np.linalg.norm(cross, axis=1) > _MERGE * longest)]
     # a triangle lying in the centreplane (keel and stem meeting) comes with its mirror
     # image, the same vertices in the opposite order: a zero-thickness fin; drop both
-    _, inverse, counts = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True, return_counts=True)
-    faces = faces[counts[inverse.ravel()] == 1]
+    n = np.int64(len(verts))
+    corners = np.sort(faces, axis=1).astype(np.int64)
+    _, inverse, counts = np.unique((corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2],
+                                   return_inverse=True, return_counts=True)  # fmt: skip
+    faces = faces[counts[inverse] == 1]
     used, faces = np.unique(faces, return_inverse=True)
     verts, faces = verts[used], faces.reshape(-1, 3)
     tri = verts[faces]
     if np.sum(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))) < 0:
         faces = faces[:, ::-1]  # the volume is positive with outward normals
     # closed and consistently wound: every directed edge once, its reverse once
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    directed = np.unique(edges, axis=0).shape[0] == edges.shape[0]
-    _, counts = np.unique(np.sort(edges, axis=1), axis=0, return_counts=True)
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]).astype(np.int64)
+    n = np.int64(len(verts))
+    directed = np.unique(edges[:, 0] * n + edges[:, 1]).size == len(edges)
+    _, counts = np.unique(np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1]),
+                          return_counts=True)  # fmt: skip
     if not (directed and np.all(counts == 2)):
         raise ValueError(
             "the hull mesh is not closed: the surface's ends or keel do not meet the "
