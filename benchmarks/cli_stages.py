@@ -14,7 +14,8 @@ command to the bare start-up.
 ``--one`` runs one process's stages, as the command line does them (patrol boat, closure
 on unless told otherwise): imports, the design with the hydrostatics' compilation and the
 writers' imports beside it (`_cli._design_then`; ``--sequential`` or a ``--repo`` without
-it runs every step after the one before), hydrostatics, then each file of
+it runs every step after the one before) and the STEP process started before it
+(`_cli._StepProcess`, where the checkout has it), hydrostatics, then each file of
 `write_outputs`; inside `_programs.enabled` where the checkout has it, with the command
 line's cache folder (``DIFFHULL_CACHE_DIR``). ``--repo`` imports diffhull from another
 checkout.
@@ -58,6 +59,7 @@ def one(args) -> None:
         times[name] = time.perf_counter() - t
         return out
 
+    step = _cli._StepProcess() if hasattr(_cli, "_StepProcess") else None  # as the command starts it
     programs = contextlib.nullcontext()
     if cache and hasattr(_cli, "PROGRAMS"):
         from diffhull import _programs
@@ -72,7 +74,9 @@ def one(args) -> None:
         hydro = timed("hydrostatics", lambda: dh.hydrostatics(hull))
     out = Path(tempfile.mkdtemp(prefix="diffhull-cli-stages-"))
     timed("hull.igs", lambda: _iges.write_iges(hull.surface, out / "hull.igs", both_sides=True, labels=["HULL"]))
-    if timed("OCP import", _cad.have_occ):
+    if step is not None:
+        timed("hull.step", lambda: step(hull.surface, out / "hull.step", True))
+    elif timed("OCP import", _cad.have_occ):
         timed("hull.step", lambda: _cad.write_step(hull.surface, out / "hull.step", both_sides=True))
     timed("hull.stl", lambda: _mesh.write_stl(hull, out / "hull.stl", n_u=48, n_v=240))
     timed("offsets.csv", lambda: _offsets.write_offsets(hull, out / "offsets.csv"))

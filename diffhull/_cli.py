@@ -82,9 +82,54 @@ def _summary(hull, options, hydro) -> str:
     return "\n".join(out)
 
 
-WRITER_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.collections",
-                  "OCP.STEPControl")
-"""What `write_outputs` imports (OpenCASCADE only with ``diffhull[cad]``)."""
+WRITER_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.collections")
+"""What `write_outputs` imports, besides OpenCASCADE (`_StepProcess`)."""
+
+
+class _StepProcess:
+    """hull.step written by a separate process (`_step_worker.serve`), started before the
+    design so that OpenCASCADE's import runs on another core; where it cannot start or
+    fails, the file is written in this process instead (whose error, if any, is the one
+    the user sees)."""
+
+    def __init__(self):
+        import importlib.util
+        import os
+        import subprocess
+
+        self.proc = None
+        if importlib.util.find_spec("OCP") is None:
+            return
+        worker = os.path.join(os.path.dirname(__file__), "_step_worker.py")
+        try:  # -P: the worker's folder (diffhull/) is not put on the path
+            self.proc = subprocess.Popen([sys.executable, "-P", worker], stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+        except OSError:
+            self.proc = None
+
+    def __call__(self, surface, path, both_sides: bool) -> bool:
+        import subprocess
+
+        from ._cad import step_patches
+        from ._output import _step_in_process
+        from ._step_worker import pack
+
+        proc, self.proc = self.proc, None
+        if proc is not None:
+            try:
+                out, _ = proc.communicate(pack(step_patches(surface, both_sides), path), timeout=300)
+                if proc.returncode == 0 and out.split() == [b"ready", b"done"]:
+                    return True
+            except (OSError, subprocess.TimeoutExpired):
+                proc.kill()
+                proc.wait()
+        return _step_in_process(surface, path, both_sides)
+
+    def close(self) -> None:
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
+            self.proc = None
 
 
 def _beside_the_design(options, modules=()) -> threading.Thread:
@@ -125,23 +170,25 @@ def _design_then(params, options, modules=()):
 
 def _design_cmd(args) -> int:
     from ._hydrostatics import hydrostatics
-    from ._output import write_outputs
+    from ._output import _write_outputs
 
     params, options, title = _inputs(args)
     t0 = time.perf_counter()
-    hull = _design_then(params, options, WRITER_MODULES)
-    hydro = hydrostatics(hull)
-    files = write_outputs(
-        hull, options, args.out, hydro=hydro, title=title, both_sides=not args.one_side,
-        stl_resolution=tuple(args.stl_resolution),
-    )
+    step = _StepProcess()
+    try:
+        hull = _design_then(params, options, WRITER_MODULES)
+        hydro = hydrostatics(hull)
+        files = _write_outputs(
+            hull, options, args.out, hydro=hydro, title=title, both_sides=not args.one_side,
+            stl_resolution=tuple(args.stl_resolution), step=step,
+        )
+    finally:
+        step.close()
     print(f"diffhull design: {title}, {time.perf_counter() - t0:.1f} s")
     print(_summary(hull, options, hydro))
     print("")
     print(f"wrote {len(files)} files to {args.out}/: " + ", ".join(f.name for f in files))
-    from ._cad import have_occ
-
-    if not have_occ():
+    if not any(f.name == "hull.step" for f in files):
         print("(hull.step not written: pip install 'diffhull[cad]' for STEP export)")
     return 0
 

@@ -119,7 +119,22 @@ def write_outputs(
     Files are written into a temporary folder beside ``out`` and moved into place only
     when all of them succeeded, so a failure leaves ``out`` as it was. Returns the paths.
     """
+    return _write_outputs(hull, options, out, hydro=hydro, title=title, stl_resolution=stl_resolution,
+                          both_sides=both_sides, step=_step_in_process)  # fmt: skip
+
+
+def _step_in_process(surface, path: Path, both_sides: bool) -> bool:
+    """Write hull.step through OpenCASCADE in this process; False when it is not installed."""
     from ._cad import have_occ, write_step
+
+    if not have_occ():
+        return False
+    write_step(surface, path, both_sides=both_sides)
+    return True
+
+
+def _write_outputs(hull, options, out, *, hydro, title, stl_resolution, both_sides, step) -> list[Path]:
+    """`write_outputs`, with ``step(surface, path, both_sides) -> bool`` writing hull.step."""
     from ._hydrostatics import hydrostatics
     from ._iges import write_iges
     from ._mesh import write_stl
@@ -139,8 +154,7 @@ def write_outputs(
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
     try:
         write_iges(hull.surface, tmp / "hull.igs", both_sides=both_sides, labels=["HULL"])
-        if have_occ():
-            write_step(hull.surface, tmp / "hull.step", both_sides=both_sides)
+        step(hull.surface, tmp / "hull.step", both_sides)
         write_stl(hull, tmp / "hull.stl", n_u=stl_resolution[0], n_v=stl_resolution[1])
         write_offsets(hull, tmp / "offsets.csv")
         plot_lines(hull, tmp / "lines.png", hydrostatics=hydro)

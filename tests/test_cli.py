@@ -93,11 +93,12 @@ def test_console_command_flushes_its_output_and_returns_the_exit_code(tmp_path):
     import sys
 
     run = [sys.executable, "-c", "import sys; sys.argv[0] = 'diffhull'; from diffhull._cli import console; console()"]
-    ok = subprocess.run(run + ["params", "--preset", "sailing-ship"], capture_output=True, text=True)
+    ok = subprocess.run(run + ["params", "--preset", "sailing-ship"], capture_output=True, text=True, check=False)
     assert ok.returncode == 0, ok.stderr
     p, _ = dh.parse_params(ok.stdout)  # the whole file came through
     assert _same(p, dh.presets.sailing_ship())
-    bad = subprocess.run(run + ["design", "--params", str(tmp_path / "missing.toml")], capture_output=True, text=True)
+    bad = subprocess.run(run + ["design", "--params", str(tmp_path / "missing.toml")],
+                         capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "cannot read parameter file" in bad.stderr
 
 
@@ -166,6 +167,38 @@ def test_a_failing_writer_leaves_the_output_folder_untouched(tmp_path, patrol_hu
     with pytest.raises(RuntimeError, match="disk full"):
         dh.write_outputs(patrol_hull, dh.DesignOptions(), out, stl_resolution=(12, 40))
     assert list(tmp_path.iterdir()) == []
+
+
+def _step_body(path):
+    """The STEP file but for its time stamp and OpenCASCADE's per-process product counter."""
+    import re
+
+    text = re.sub(r"(STEP translator [\d.]+) \d+", r"\1", path.read_text())
+    return [line for line in text.splitlines() if not line.startswith("FILE_NAME")]
+
+
+def test_step_process_writes_what_write_step_writes_and_falls_back(tmp_path, patrol_hull, monkeypatch):
+    """The command line's STEP process writes the file `write_step` writes (but for the
+    time stamp); a process that died, or no OpenCASCADE, leaves it to this process."""
+    pytest.importorskip("OCP")
+    from diffhull import _cli
+
+    surface = patrol_hull.surface
+    dh.write_step(surface, tmp_path / "direct.step", both_sides=False)
+    step = _cli._StepProcess()
+    assert step.proc is not None
+    assert step(surface, tmp_path / "worker.step", False)
+    assert _step_body(tmp_path / "worker.step") == _step_body(tmp_path / "direct.step")
+    step = _cli._StepProcess()
+    step.proc.kill()
+    assert step(surface, tmp_path / "fallback.step", False)  # written in process
+    assert _step_body(tmp_path / "fallback.step") == _step_body(tmp_path / "direct.step")
+    step.close()
+    monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: None)
+    monkeypatch.setattr("diffhull._cad.have_occ", lambda: False)
+    step = _cli._StepProcess()
+    assert step.proc is None and not step(surface, tmp_path / "none.step", False)
+    assert not (tmp_path / "none.step").exists()
 
 
 def test_cli_uses_a_persistent_compilation_cache(tmp_path, monkeypatch):
