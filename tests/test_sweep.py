@@ -20,10 +20,24 @@ def _batch(base, **columns):
     return dataclasses.replace(batch, **{k: jnp.asarray(v, float) for k, v in columns.items()})
 
 
+LCB_LIMIT = 9.49
+CHUNK = 2  # one chunk size for every sweep below: one compilation of each program
+
+
+def _strict(hull, h):
+    """An objective that refuses bad input (eqx.error_if, as the resistance functions do):
+    a non-finite or tiny displacement, or an LCB beyond ``LCB_LIMIT``, the range it is
+    valid for (so that a successful design can trip it too). The wetted area."""
+    import equinox as eqx
+
+    bad = ~jnp.isfinite(h.displacement) | (h.displacement < 1.0) | (hull.params.lcb > LCB_LIMIT)
+    return eqx.error_if(h.wetted_area, bad, "strict objective: bad hull")
+
+
 def test_sweep_equals_a_loop_and_masks_failures():
     base = dh.presets.sailing_ship()
     lcbs = [9.47, 30.0, 9.50, float("nan"), 9.44]
-    res = dh.sweep(_batch(base, lcb=lcbs), chunk_size=2, progress=False)  # 3 chunks, the last padded
+    res = dh.sweep(_batch(base, lcb=lcbs), chunk_size=CHUNK, progress=False)  # 3 chunks, the last padded
     assert res.status.shape == (5,)
     assert res.status[1] != 0 and res.status[3] == dh.STATUS.invalid_input
     for i in (1, 3):
@@ -39,27 +53,60 @@ def test_sweep_equals_a_loop_and_masks_failures():
 
 
 def test_sweep_objective_with_checks_survives_failed_designs():
-    """An objective that refuses bad input (eqx.error_if, as the resistance functions do)
-    is not tripped by the failed designs of a batch, nor by a chunk of failures only."""
+    """An objective that refuses bad input is not tripped by the failed designs of a batch,
+    nor by a chunk of failures only; its real errors still raise."""
     import equinox as eqx
 
-    def strict(hull, h):
-        bad = ~jnp.isfinite(h.displacement) | (h.displacement < 1.0)
-        return eqx.error_if(h.displacement, bad, "strict objective: bad hull")
-
     base = dh.presets.sailing_ship()
-    lcbs = [9.47, 30.0, float("nan"), 9.44]
-    for chunk in (4, 1):  # one mixed chunk; then chunks of one, two of them failed only
-        res = dh.sweep(_batch(base, lcb=lcbs), objective=strict, chunk_size=chunk, progress=False)
-        assert res.status[1] != 0 and res.status[2] == dh.STATUS.invalid_input
-        assert np.isnan(res.objective[1]) and np.isnan(res.objective[2])
-        np.testing.assert_allclose(res.objective[[0, 3]], res.hydrostatics.displacement[[0, 3]], rtol=1e-14)
-    with pytest.raises(eqx.EquinoxRuntimeError, match="strict objective"):  # real errors still raise
-        dh.sweep(_batch(base, lcb=[9.47]), objective=lambda hull, h: strict(hull, h) * 0 + eqx.error_if(
-            h.lcb, h.lcb > 0, "strict objective: always"), progress=False)
+    # chunks of two: [ok, failed] mixed, [failed, failed] failures only, [ok, padding]
+    lcbs = [9.47, 30.0, float("nan"), 30.0, 9.44]
+    res = dh.sweep(_batch(base, lcb=lcbs), objective=_strict, chunk_size=CHUNK, progress=False)
+    assert res.status[1] != 0 and res.status[3] != 0 and res.status[2] == dh.STATUS.invalid_input
+    assert res.status[0] == 0 and res.status[4] == 0
+    assert np.all(np.isnan(res.objective[[1, 2, 3]]))
+    np.testing.assert_allclose(res.objective[[0, 4]], res.hydrostatics.wetted_area[[0, 4]], rtol=1e-14)
+    # real errors still raise: a successful design (9.50) past the objective's limit
+    assert dh.sweep(_batch(base, lcb=[9.47, 9.50]), chunk_size=CHUNK, hydrostatics=False,
+                    progress=False).status.tolist() == [0, 0]
+    with pytest.raises(eqx.EquinoxRuntimeError, match="strict objective"):
+        dh.sweep(_batch(base, lcb=[9.47, 9.50]), objective=_strict, chunk_size=CHUNK, progress=False)
 
 
 def test_sweep_objective_and_gradient():
+    """The sweep's reverse-mode gradient of the objective against central differences of
+    the sweep's objective (the program of the test above: no second gradient program; the
+    comparison with `jax.grad` of one design, to 1e-9, is the --slow test below)."""
+    base = dh.presets.sailing_ship()
+    res = dh.sweep(_batch(base, lcb=[9.46, 9.48]), objective=_strict, gradient=True,
+                   chunk_size=CHUNK, progress=False)
+    assert np.all(res.status == 0)
+    assert res.objective[1] == pytest.approx(float(res.hydrostatics.wetted_area[1]), rel=1e-14)
+    names = ("lcb", "awp", "displacement")
+    at = {name: float(getattr(base, name)) for name in names}
+    at["lcb"] = 9.48
+    rows, steps = [], []
+    for name in names:
+        step = 1e-6 * abs(at[name])
+        steps.append(step)
+        rows += [dict(at, **{name: at[name] + step}), dict(at, **{name: at[name] - step})]
+    fd = dh.sweep(_batch(base, **{n: [r[n] for r in rows] for n in names}), objective=_strict,
+                  chunk_size=CHUNK, progress=False)
+    assert np.all(fd.status == 0)
+    for k, name in enumerate(names):
+        want = (fd.objective[2 * k] - fd.objective[2 * k + 1]) / (2 * steps[k])
+        assert abs(want) > 1e-3
+        assert getattr(res.gradient, name)[1] == pytest.approx(want, rel=1e-7)  # measured 3e-9
+    assert "d_objective/dlcb" in res.to_dict()
+    with pytest.raises(ValueError, match="gradient=True needs an objective"):
+        dh.sweep(_batch(base, lcb=[9.46]), gradient=True)
+    with pytest.raises(ValueError, match="leading"):
+        dh.sweep(base)
+
+
+@pytest.mark.slow
+def test_sweep_gradient_equals_jax_grad_of_one_design():
+    """The sweep's gradient equals `jax.grad` of one design to 1e-9 (two gradient programs
+    to compile, about 55 s; the default test above checks it against central differences)."""
     base = dh.presets.sailing_ship()
     obj = lambda hull, h: h.wetted_area  # noqa: E731
     res = dh.sweep(_batch(base, lcb=[9.46, 9.48]), objective=obj, gradient=True, progress=False)
@@ -68,11 +115,6 @@ def test_sweep_objective_and_gradient():
     assert res.objective[1] == pytest.approx(float(res.hydrostatics.wetted_area[1]), rel=1e-14)
     for name in ("lcb", "awp", "displacement"):
         assert getattr(res.gradient, name)[1] == pytest.approx(float(getattr(g, name)), rel=1e-9)
-    assert "d_objective/dlcb" in res.to_dict()
-    with pytest.raises(ValueError, match="gradient=True needs an objective"):
-        dh.sweep(_batch(base, lcb=[9.46]), gradient=True)
-    with pytest.raises(ValueError, match="leading"):
-        dh.sweep(base)
 
 
 def test_sweep_shards_across_devices():
@@ -100,7 +142,9 @@ def test_sweep_shards_across_devices():
         assert len(out["status"].sharding.device_set) == 4
         print("SHARDED-OK", sharded.status.tolist())
     """)
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    # the suite's XLA flags (conftest: optimisation level 0) and four CPU devices
+    flags = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
+    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
     proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=900)
