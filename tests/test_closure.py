@@ -1,7 +1,9 @@
 import dataclasses
+import functools
 import logging
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -9,7 +11,46 @@ import diffhull as dh
 from conftest import perturbed
 from diffhull._closure import surface_deviation
 
-OPTS = dh.DesignOptions(tolerance=1.0)
+OPTS = dh.DesignOptions()
+"""The presets' closure at the default sizes: the session fixtures' compiled design (closure's
+options do not enter it) and hydrostatics."""
+
+SMALL = dh.DesignOptions(n_stations=8, n_ctrl=6, n_samples_under=12, n_samples_above=6,
+                         tolerance=1.0, closure=True, closure_max_steps=20)
+"""Small sizes that no other test compiles: one compiled design and hydrostatics for every
+eager design below; each test that designs at these sizes uses `closed_small` first."""
+
+
+class _Messages(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.messages = []
+
+    def emit(self, record):
+        self.messages.append(record.getMessage())
+
+
+@pytest.fixture(scope="module")
+def closed_small():
+    """The eager closed sailing ship at `SMALL` sizes, and the XLA compilations logged while
+    it was designed, after an open design of the same sizes (before any other closed design
+    at these sizes: the tests that use them take this fixture)."""
+    p = dh.presets.sailing_ship()
+    dh.design(p, dataclasses.replace(SMALL, closure=False), throw=False)
+    log, logger = _Messages(), logging.getLogger("jax")
+    logger.addHandler(log)
+    try:
+        with jax.log_compiles():
+            hull = dh.design(p, SMALL, throw=False)
+    finally:
+        logger.removeHandler(log)
+    return hull, [m for m in log.messages if "XLA compilation of" in m]
+
+
+@functools.lru_cache(maxsize=None)
+def _traced(opts):
+    """One jitted design per options (the nan case reuses the converged case's program)."""
+    return jax.jit(lambda q: dh.design(q, opts, throw=False))
 
 
 @pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
@@ -27,13 +68,13 @@ def test_closure_makes_the_surface_meet_the_targets(preset):
     assert float(closed_hull.curve_params.displacement) != float(p.displacement)
 
 
-def test_closure_on_randomised_designs():
+def test_closure_on_randomised_designs(closed_small):
     base = dh.presets.sailing_ship()
     rng = np.random.default_rng(9)
     closed = 0
     for _ in range(5):
         p = perturbed(base, rng, 0.02)
-        hull = dh.design(p, dataclasses.replace(OPTS, closure=True), throw=False)
+        hull = dh.design(p, SMALL, throw=False)
         if int(hull.status) != dh.STATUS.successful:
             continue
         dev = np.asarray(surface_deviation(p, dh.hydrostatics(hull)))
@@ -42,20 +83,16 @@ def test_closure_on_randomised_designs():
     assert closed >= 2
 
 
-SMALL = dh.DesignOptions(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6,
-                         tolerance=1.0, closure=True)
-
-
 @pytest.mark.parametrize("case", ["converges", "too_few_steps", "nan_input"])
-def test_eager_closure_equals_the_traced_fixed_point(case):
+def test_eager_closure_equals_the_traced_fixed_point(case, closed_small):
     """`design` called eagerly iterates the closure from Python (`_design_on_host`); under
     jit it is optimistix's fixed point. Same steps, same stopping rule: same hull."""
     p = dh.presets.sailing_ship()
-    opts = dataclasses.replace(SMALL, closure_max_steps=2 if case == "too_few_steps" else 20)
+    opts = dataclasses.replace(SMALL, closure_max_steps=2) if case == "too_few_steps" else SMALL
     if case == "nan_input":
-        p = dataclasses.replace(p, awp=float("nan"))
-    eager = dh.design(p, opts, throw=False)
-    traced = jax.jit(lambda q: dh.design(q, opts, throw=False))(p)
+        p = dataclasses.replace(p, awp=jnp.full_like(p.awp, np.nan))
+    eager = closed_small[0] if case == "converges" else dh.design(p, opts, throw=False)
+    traced = _traced(opts)(p)
     expected = {"converges": dh.STATUS.successful, "too_few_steps": dh.STATUS.closure_failed,
                 "nan_input": dh.STATUS.invalid_input}[case]
     assert int(eager.status) == int(traced.status) == expected
@@ -66,16 +103,10 @@ def test_eager_closure_equals_the_traced_fixed_point(case):
         assert np.all(np.abs(dev) <= 1e-9)
 
 
-def test_open_and_closed_designs_share_one_compiled_design(caplog):
+def test_open_and_closed_designs_share_one_compiled_design(closed_small):
     """`_stages` does not read the closure's options, so an eager closed design after an
     open one of the same sizes compiles no second design program."""
-    p = dh.presets.sailing_ship()
-    opts = dataclasses.replace(SMALL, n_stations=8, closure_max_steps=20)  # sizes no other test compiles
-    dh.design(p, dataclasses.replace(opts, closure=False), throw=False)
-    caplog.set_level(logging.WARNING)
-    with jax.log_compiles():
-        hull = dh.design(p, opts, throw=False)
-    compiled = [r.getMessage() for r in caplog.records if "XLA compilation of" in r.getMessage()]
+    hull, compiled = closed_small
     assert any("_surface_hydrostatics" in m for m in compiled)  # the log is captured
     assert not any("_stages" in m for m in compiled), compiled
     assert int(hull.status) == dh.STATUS.successful
