@@ -34,9 +34,10 @@ def check(params: HullParameters, options: DesignOptions | None = None) -> list[
        ``4S < 4·T_n·B − k·B²`` with k = tan β ≥ 0, so every section has
        ``S < T_n·B``; integrating, ``Disp < max T_n · ∫B dx = max T_n · AWP``. The same
        rule at an open end: ``S < 2b·T_n − k·b²``.
-    5. ``awp < 2·lwl·max y_i`` over the largest control half-breadths the waterline
-       angles allow (``y0 + tan α'I·lwl``, ``y3 + tan α'F·lwl``): a realistic Bézier lies
-       in its control polygon's convex hull with x1, x2 in [0, lwl].
+    5. With ``curves="paper"``: ``awp < 2·lwl·max y_i`` over the largest control
+       half-breadths the waterline angles allow (``y0 + tan α'I·lwl``,
+       ``y3 + tan α'F·lwl``): a realistic Bézier lies in its control polygon's convex
+       hull with x1, x2 in [0, lwl]. (A fair waterline's interior ordinates are free.)
     6. If 1–5 hold, the design is run (eagerly, ``throw=False``) and every failure of
        its stages is reported: the SAC and waterline roots (none realistic), each
        infeasible station with its rule (``4S > k·B²``, ``4·T_n·B − 4S − k·B² > 0``,
@@ -50,7 +51,7 @@ def check(params: HullParameters, options: DesignOptions | None = None) -> list[
         options = DesignOptions()
     if not isinstance(params, HullParameters):
         raise TypeError(f"params must be a HullParameters, got {type(params).__name__}")
-    problems = _parameter_problems(params)
+    problems = _parameter_problems(params, options.curves)
     if problems:
         return problems
     hull = design(params, options, throw=False)
@@ -78,6 +79,12 @@ def check(params: HullParameters, options: DesignOptions | None = None) -> list[
             problems.append(Problem(names, line))
         return problems
     md = np.asarray(hull.fits.max_distance)
+    for i in np.nonzero(~np.asarray(hull.fits.converged))[0]:
+        problems.append(Problem(
+            ("options.fit_iterations", "options.fit_anchor"),
+            f"station {i} at x={float(hull.stations.x[i]):.4g} m: its fit did not converge within "
+            f"options.fit_iterations = {options.fit_iterations}; raise fit_iterations or fit_anchor",
+        ))
     for i in np.nonzero(md > options.tolerance)[0]:
         problems.append(Problem(
             ("options.n_ctrl", "options.tolerance"),

@@ -49,7 +49,7 @@ def _profiles_on_grid(p: HullParameters) -> dict[str, np.ndarray]:
             for name in PROFILE_FIELDS}
 
 
-def _parameter_problems(p: HullParameters) -> list[Problem]:
+def _parameter_problems(p: HullParameters, curves: str = "paper") -> list[Problem]:
     out: list[Problem] = []
 
     def bad(names, msg):
@@ -143,7 +143,9 @@ def _parameter_problems(p: HullParameters) -> list[Problem]:
         if b > 0 and a >= lim:
             bad([f"sac_area_{end}", f"wl_halfbreadth_{end}", "draught", "deadrise_angle"],
                 f"sac_area_{end} = {a:.6g} m^2; a station needs S < 2b*T_n - k*b^2 = {lim:.6g} m^2")
-    # AWP: the waterline Bézier lies in the convex hull of its control points; with
+    if curves != "paper":  # the fair waterline's interior ordinates are free
+        return out
+    # AWP: the paper's waterline Bézier lies in the convex hull of its control points; with
     # x1, x2 in [0, lwl], y1 = y0 + tan α'I·x1 and y2 = y3 + tan α'F·(lwl − x2) are at
     # most y0 + tan α'I·lwl and y3 + tan α'F·lwl, so AWP = 2∫y dx < 2·lwl·max y_i.
     y0, y3 = _f(p.wl_halfbreadth_aft), _f(p.wl_halfbreadth_fore)

@@ -131,3 +131,6 @@ def test_unconverged_fit_is_named():
     assert not bool(np.all(hull.fits.converged))
     with pytest.raises(dh.FitError, match=r"did not converge within options.fit_iterations=1"):
         dh.design(dh.presets.sailing_ship(), opts)
+    named = [pr for pr in dh.check(dh.presets.sailing_ship(), opts) if "did not converge" in pr.message]
+    assert named and all(pr.parameters == ("options.fit_iterations", "options.fit_anchor") for pr in named)
+    assert len(named) == int(np.sum(~np.asarray(hull.fits.converged)))

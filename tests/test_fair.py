@@ -197,3 +197,17 @@ def test_fair_options_are_checked():
         dh.DesignOptions(curve_ctrl=6)
     with pytest.raises(ValueError, match="options.station_q"):
         dh.DesignOptions(station_q=(3.0, 2.0))
+
+
+def test_fair_waterline_is_not_bound_by_the_paper_bezier_awp_rule():
+    """AWP < 2·lwl·max y_i holds for the paper's Bézier waterline only: with waterline
+    angles of 3° the sailing ship is refused for paper curves and builds under fair ones
+    (only the 2 mm fit tolerance is missed, as by the preset itself)."""
+    q = dataclasses.replace(dh.presets.sailing_ship(), wl_angle_aft=3.0, wl_angle_fore=3.0)
+    assert any(pr.parameters[0] == "awp" and "awp = 72.5" in pr.message for pr in dh.check(q))
+    problems = dh.check(q, FAIR)
+    assert problems and all(pr.parameters == ("options.n_ctrl", "options.tolerance") for pr in problems), problems
+    text = dh.params_toml(q, FAIR)
+    assert dh.parse_params(text)[1].curves == "fair"  # a parameter file with these angles reads
+    with pytest.raises(dh.ParameterError, match="awp = 72.5"):
+        dh.parse_params(dh.params_toml(q, dh.DesignOptions()))
