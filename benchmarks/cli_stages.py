@@ -41,15 +41,13 @@ BARE = "import jax, jax.numpy as jnp; jnp.zeros(3).block_until_ready(); import m
 def one(args) -> None:
     """The stages of one process, printed as one JSON line."""
     sys.path.insert(0, args.repo)
-    import contextlib
-
     from diffhull import _cli
 
     cache = _cli._compilation_cache()
     import jax
 
     import diffhull as dh
-    from diffhull import _cad, _iges, _mesh, _offsets, _output, _plots
+    from diffhull import _cad, _iges, _mesh, _offsets, _output, _plots  # noqa: F401 - timed as imports
 
     times = {"imports": time.perf_counter() - T0}
 
@@ -60,6 +58,21 @@ def one(args) -> None:
         return out
 
     step = _cli._StepProcess() if hasattr(_cli, "_StepProcess") else None  # as the command starts it
+    try:
+        with tempfile.TemporaryDirectory(prefix="diffhull-cli-stages-") as folder:
+            _stages_of_one(args, dh, _cli, cache, step, timed, Path(folder))
+    finally:
+        if step is not None:
+            step.close()
+    times["total"] = time.perf_counter() - T0
+    print(json.dumps(times))
+
+
+def _stages_of_one(args, dh, _cli, cache, step, timed, out) -> None:
+    import contextlib
+
+    from diffhull import _cad, _iges, _mesh, _offsets, _output, _plots
+
     programs = contextlib.nullcontext()
     if cache and hasattr(_cli, "PROGRAMS"):
         from diffhull import _programs
@@ -72,7 +85,6 @@ def one(args) -> None:
         else:
             hull = timed("design", lambda: _cli._design_then(dh.presets.patrol_boat(), opts, _cli.WRITER_MODULES))
         hydro = timed("hydrostatics", lambda: dh.hydrostatics(hull))
-    out = Path(tempfile.mkdtemp(prefix="diffhull-cli-stages-"))
     timed("hull.igs", lambda: _iges.write_iges(hull.surface, out / "hull.igs", both_sides=True, labels=["HULL"]))
     if step is not None:
         timed("hull.step", lambda: step(hull.surface, out / "hull.step", True))
@@ -83,8 +95,6 @@ def one(args) -> None:
     timed("lines.png", lambda: _plots.plot_lines(hull, out / "lines.png", hydrostatics=hydro) and None)
     timed("hull.png", lambda: _plots.plot_hull(hull, out / "hull.png") and None)
     timed("report.json", lambda: _output.report(hull, opts, hydro))
-    times["total"] = time.perf_counter() - T0
-    print(json.dumps(times))
 
 
 def _stages(repo, cache, no_closure):
@@ -107,7 +117,8 @@ def compare(args) -> None:
     runs = {(name, kind): [] for name in trees for kind in ("cold", "warm")}
     command = {name: [] for name in trees}
     bare = []
-    work = Path(tempfile.mkdtemp(prefix="diffhull-cli-bench-"))
+    tmp = tempfile.TemporaryDirectory(prefix="diffhull-cli-bench-")
+    work = Path(tmp.name)
     flags = ["--no-closure"] if args.no_closure else []
     for r in range(args.rounds):
         for i, (name, repo) in enumerate(trees.items()):
@@ -133,6 +144,7 @@ def compare(args) -> None:
     for n in trees:
         c = statistics.median(command[n])
         print(f"warm 'diffhull design', {n}: {c:.2f} s = {c / b:.2f} x the bare start-up")
+    tmp.cleanup()
 
 
 def main() -> None:

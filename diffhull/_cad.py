@@ -26,14 +26,6 @@ def _require_occ():
         )
 
 
-def quiet_occ() -> None:
-    """Keep OpenCASCADE's translators from printing their progress to stdout (warnings
-    and failures still show)."""
-    from ._step_worker import quiet_occ as quiet
-
-    quiet()
-
-
 def occ_surface(surface: BSplineSurface):
     """The surface as an OpenCASCADE ``Geom_BSplineSurface`` (same poles, knots, degrees)."""
     _require_occ()

@@ -118,11 +118,14 @@ class _StepProcess:
         if proc is not None:
             try:
                 out, _ = proc.communicate(pack(step_patches(surface, both_sides), path), timeout=300)
-                if proc.returncode == 0 and out.split() == [b"ready", b"done"]:
+                if proc.returncode == 0 and out.split()[-1:] == [b"done"]:
                     return True
             except (OSError, subprocess.TimeoutExpired):
-                proc.kill()
-                proc.wait()
+                pass
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
         return _step_in_process(surface, path, both_sides)
 
     def close(self) -> None:
@@ -326,8 +329,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def console() -> None:
     """The ``diffhull`` command: `main`, then the process ends without tearing down the
-    interpreter (destroying XLA's compiled programs and the imported libraries costs about
-    half a second; every file is written and closed by then)."""
+    interpreter (destroying XLA's compiled programs and the imported libraries is slow;
+    every file is written and closed by then)."""
     import os
 
     code = main()

@@ -2,8 +2,8 @@
 
 `diffhull._cad.write_step` calls `write_step_file` in process. The command line runs this
 file as a separate process (`serve`), started before the design, so that OpenCASCADE's
-import (over a second) runs on another core instead of holding the design's interpreter;
-it therefore imports only the standard library, NumPy and OCP.
+import runs on another core instead of holding the design's interpreter; it therefore
+imports only the standard library, NumPy and OCP.
 """
 
 from __future__ import annotations

@@ -186,8 +186,10 @@ def test_step_process_writes_what_write_step_writes_and_falls_back(tmp_path, pat
     surface = patrol_hull.surface
     dh.write_step(surface, tmp_path / "direct.step", both_sides=False)
     step = _cli._StepProcess()
-    assert step.proc is not None
+    worker = step.proc
+    assert worker is not None
     assert step(surface, tmp_path / "worker.step", False)
+    assert worker.returncode == 0  # written by the worker, not the fallback
     assert _step_body(tmp_path / "worker.step") == _step_body(tmp_path / "direct.step")
     step = _cli._StepProcess()
     step.proc.kill()

@@ -224,7 +224,7 @@ def michell_curve(
     as_f = lambda a: jnp.asarray(a, dtype=float)
     rho = as_f(rho)
     rw = _michell_curve(surface, speeds, draught, rho, as_f(g), geometry, outer, u_knots)
-    area = hydrostatics(surface, draught).wetted_area
+    area = hydrostatics(surface_or_hull, draught).wetted_area  # a Hull: its static u knots
     return MichellCurve(speeds, rw, rw / (0.5 * rho * speeds**2 * area), area)
 
 
