@@ -1,3 +1,5 @@
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -6,12 +8,25 @@ from scipy.interpolate import BSpline
 from scipy.optimize import minimize_scalar
 
 import diffhull as dh
+from diffhull._fit import fit_stations
 
 
 def _curves(h):
     fits = h.fits
     k = np.asarray(fits.knots)
     return [BSpline(k, np.asarray(fits.control_points[i]), fits.degree) for i in range(fits.control_points.shape[0])]
+
+
+def _jvp_and_vjp(f):
+    """``(x, v, c) -> (f(x), J v, Jᵀc)`` for a function of the tuple ``x``, compiled as one
+    program (its values f(x) serve the central differences): one compilation instead of one
+    each for f, its jvp and its vjp (or, eager, one for every primitive)."""
+
+    def both(x, v, c):
+        y, jv = jax.jvp(f, x, v)
+        return y, jv, jax.vjp(f, *x)[1](c)
+
+    return jax.jit(both)
 
 
 def test_fit_interpolates_ends_and_imposes_end_tangents(preset_hull):
@@ -65,7 +80,29 @@ def test_loft_reproduces_every_station(preset_hull):
     assert h.surface.control_points.shape == (h.fits.control_points.shape[1], h.stations.x.shape[0], 3)
 
 
-def test_choose_n_ctrl_finds_the_smallest(sailing_hull):
+def test_choose_n_ctrl_finds_the_smallest():
+    """At 5 stations and a 2 cm tolerance the search stops after two design programs
+    (n_ctrl 4 and 5; every n_ctrl is a compilation): the n it returns meets the tolerance,
+    n - 1 does not, and a search that ends before n raises FitError (the same programs).
+    The presets at 2 mm and 21 stations are the --slow test below."""
+    p = dh.presets.sailing_ship()
+    opts = dh.DesignOptions(n_stations=5, tolerance=0.02)
+    n = dh.choose_n_ctrl(p, opts, max_ctrl=9)
+    assert n > 4, "the tolerance must need more than the fewest control points for n - 1 to be tested"
+    ok = dh.design(p, dataclasses.replace(opts, n_ctrl=n), throw=False)
+    assert int(ok.status) == dh.STATUS.successful
+    assert float(jnp.max(ok.fits.max_distance)) <= opts.tolerance
+    worse = dh.design(p, dataclasses.replace(opts, n_ctrl=n - 1), throw=False)
+    assert int(worse.status) == dh.STATUS.fit_tolerance
+    assert float(jnp.max(worse.fits.max_distance)) > opts.tolerance
+    with pytest.raises(dh.FitError, match="tolerance"):
+        dh.choose_n_ctrl(p, opts, max_ctrl=n - 1)
+
+
+@pytest.mark.slow
+def test_choose_n_ctrl_finds_the_smallest_at_2mm(sailing_hull):
+    """The sailing ship at the default 21 stations and 2 mm: a design program for each n_ctrl
+    from 4 up (about 60 s)."""
     p = dh.presets.sailing_ship()
     n = dh.choose_n_ctrl(p, dh.DesignOptions(tolerance=0.002), max_ctrl=9)
     ok = dh.design(p, dh.DesignOptions(n_ctrl=n), throw=False)
@@ -131,14 +168,15 @@ def test_constrained_lsq_derivative_matches_finite_differences(n_ctrl):
     def f(*a):
         return _constrained_lsq(*a, spline)
 
+    c = jnp.asarray(rng.normal(size=jax.eval_shape(f, *x).shape))
+    both = _jvp_and_vjp(f)
     h = 1e-5
-    fd = (f(*[a + h * d for a, d in zip(x, v)]) - f(*[a - h * d for a, d in zip(x, v)])) / (2 * h)
-    y, jv = jax.jvp(f, tuple(x), tuple(v))
+    fd = (both(tuple(a + h * d for a, d in zip(x, v)), tuple(v), c)[0]
+          - both(tuple(a - h * d for a, d in zip(x, v)), tuple(v), c)[0]) / (2 * h)
+    y, jv, jt = both(tuple(x), tuple(v), c)
     scale = float(jnp.max(jnp.abs(fd)))
     assert scale > 1e-3
     np.testing.assert_allclose(np.asarray(jv), np.asarray(fd), rtol=0, atol=1e-7 * scale)
-    c = jnp.asarray(rng.normal(size=y.shape))
-    jt = jax.vjp(f, *x)[1](c)
     lhs, rhs = float(jnp.sum(c * jv)), sum(float(jnp.sum(a * b)) for a, b in zip(jt, v))
     assert abs(lhs - rhs) <= 1e-12 * abs(lhs)
 
@@ -214,24 +252,27 @@ def test_foot_point_derivative_matches_finite_differences_of_converged_projectio
     def proj(c, q, steps=40):
         return _project(jnp.asarray(t0), q, c, sp, steps)
 
+    # 3 steps (the default) from the same start: converged, so the same derivative; the
+    # derivatives compiled whole (eager, every primitive of their rules compiles on its own;
+    # the 40-step projection stays eager, its steps reuse its primitives' programs)
+    fwd3 = jax.jit(lambda c, q, dc, dq: jax.jvp(lambda c, q: proj(c, q, 3), (c, q), (dc, dq)))
+    rev3 = jax.jit(lambda c, q, w: jax.grad(lambda c, q: jnp.dot(w, proj(c, q, 3)), argnums=(0, 1))(c, q))
     base = np.asarray(proj(jnp.asarray(ctrl), jnp.asarray(pts)))
     for _ in range(2):
         dc, dq = rng.standard_normal(ctrl.shape), rng.standard_normal(pts.shape)
         h = 1e-6
         fd = (np.asarray(proj(jnp.asarray(ctrl + h * dc), jnp.asarray(pts + h * dq)))
               - np.asarray(proj(jnp.asarray(ctrl - h * dc), jnp.asarray(pts - h * dq)))) / (2 * h)
-        # 3 steps (the default) from the same start: converged, so the same derivative
-        _, fwd = jax.jvp(lambda c, q: proj(c, q, 3), (jnp.asarray(ctrl), jnp.asarray(pts)),
-                         (jnp.asarray(dc), jnp.asarray(dq)))
+        three, fwd = fwd3(jnp.asarray(ctrl), jnp.asarray(pts), jnp.asarray(dc), jnp.asarray(dq))
         np.testing.assert_allclose(np.asarray(fwd), fd, rtol=0, atol=1e-7 * np.max(np.abs(fd)))
         assert fwd[0] == 0 and fwd[-1] == 0 and np.all(np.abs(fd[1:-1]) > 0)
         w = rng.standard_normal(25)
-        gc, gq = jax.grad(lambda c, q: jnp.dot(w, proj(c, q, 3)), argnums=(0, 1))(
-            jnp.asarray(ctrl), jnp.asarray(pts))
+        gc, gq = rev3(jnp.asarray(ctrl), jnp.asarray(pts), jnp.asarray(w))
         np.testing.assert_allclose(float(jnp.sum(gc * dc) + jnp.sum(gq * dq)), np.dot(w, fd), rtol=1e-7)
-    assert np.max(np.abs(np.asarray(proj(jnp.asarray(ctrl), jnp.asarray(pts), 3)) - base)) < 1e-13
+    assert np.max(np.abs(np.asarray(three) - base)) < 1e-13
     # no influence of the start parameters
-    gt = jax.grad(lambda t: jnp.sum(_project(t, jnp.asarray(pts), jnp.asarray(ctrl), sp, 3)))(jnp.asarray(t0))
+    gt = jax.jit(jax.grad(lambda t: jnp.sum(_project(t, jnp.asarray(pts), jnp.asarray(ctrl), sp, 3))))(
+        jnp.asarray(t0))
     assert np.all(np.asarray(gt) == 0)
 
 
@@ -266,7 +307,8 @@ def test_anchored_fit_is_the_minimiser_scipy_finds():
 
     opts = dh.DesignOptions(n_ctrl=8)
     pts, d0, d1 = _station_case()
-    ctrl, _, _, converged, iterations = _fit_one(pts, d0, d1, opts)
+    # compiled whole, as inside the design (eager, each primitive compiles on its own)
+    ctrl, _, _, converged, iterations = jax.jit(_fit_one, static_argnums=3)(pts, d0, d1, opts)
     assert bool(converged) and 2 <= int(iterations) <= opts.fit_iterations
     p, q0, qn, a0, a1 = (np.asarray(x) for x in (pts, pts[0], pts[-1], d0, d1))
     m, n = p.shape[0], opts.n_ctrl
@@ -289,7 +331,8 @@ def test_anchored_fit_is_the_minimiser_scipy_finds():
     np.testing.assert_allclose(unpack(sol.x)[0], c0, rtol=0, atol=1e-6)
     # gradient of E at our (z, t): E's derivatives by SciPy's B-spline (and derivative) evaluation
     data = _Anchored(pts, d0, d1, jnp.asarray(s), jnp.asarray(mu), jnp.asarray(1.0))
-    _, t_ours, _ = _anchored_fit(SpanPolynomials(knots, 3), opts.fit_iterations, opts.projection_steps, data)
+    _, t_ours, _ = jax.jit(lambda d: _anchored_fit(SpanPolynomials(knots, 3), opts.fit_iterations,
+                                                   opts.projection_steps, d))(data)
     x = np.concatenate([[alpha, gamma], c0[2:-2].ravel(), np.asarray(t_ours)[1:-1]])
     c, t = unpack(x)
     r = BSpline(knots, c, 3)(t) - p
@@ -316,33 +359,37 @@ def test_anchored_fit_derivative_matches_finite_differences(n_ctrl):
         ctrl, _, dist, *_ = _fit_one(*a, opts)
         return ctrl, dist
 
+    c = tuple(jnp.asarray(rng.standard_normal(a.shape)) for a in jax.eval_shape(f, *x))
+    both = _jvp_and_vjp(f)
     h = 1e-6
-    plus, minus = f(*[a + h * d for a, d in zip(x, v)]), f(*[a - h * d for a, d in zip(x, v)])
-    y, jv = jax.jvp(f, tuple(x), tuple(v))
+    plus = both(tuple(a + h * d for a, d in zip(x, v)), tuple(v), c)[0]
+    minus = both(tuple(a - h * d for a, d in zip(x, v)), tuple(v), c)[0]
+    y, jv, jt = both(tuple(x), tuple(v), c)
     for got, hi, lo in zip(jv, plus, minus):
         fd = (np.asarray(hi) - np.asarray(lo)) / (2 * h)
         scale = np.max(np.abs(fd))
         assert scale > 1e-4
         np.testing.assert_allclose(np.asarray(got), fd, rtol=0, atol=1e-6 * scale)
-    c = [jnp.asarray(rng.standard_normal(a.shape)) for a in y]
-    jt = jax.vjp(f, *x)[1](tuple(c))
     lhs = sum(float(jnp.sum(a * b)) for a, b in zip(c, jv))
     rhs = sum(float(jnp.sum(a * b)) for a, b in zip(jt, v))
     assert abs(lhs - rhs) <= 1e-11 * abs(lhs)
+
+
+_fit_stations = jax.jit(fit_stations, static_argnums=1)
+"""`fit_stations` compiled whole, as inside the design (eager, each primitive compiles on its
+own); both presets' stations have the same shapes: one program per options."""
 
 
 def test_fit_is_well_defined_and_reports_non_convergence(preset_hull):
     """Every preset station converges within the default bound, and four times the bound
     changes no control point by 1 µm; a bound too small to converge is reported
     (`converged`, then `within_tolerance` fails and the design's status says so)."""
-    from diffhull._fit import fit_stations
-
     st, o = preset_hull.stations, dh.DesignOptions()
-    four = fit_stations(st, dh.DesignOptions(fit_iterations=4 * o.fit_iterations))
+    four = _fit_stations(st, dh.DesignOptions(fit_iterations=4 * o.fit_iterations))
     fits = preset_hull.fits
     assert bool(jnp.all(fits.converged)) and int(jnp.max(fits.iterations)) <= o.fit_iterations
     assert float(jnp.max(jnp.abs(four.control_points - fits.control_points))) < 1e-6
-    short = fit_stations(st, dh.DesignOptions(fit_iterations=1))
+    short = _fit_stations(st, dh.DesignOptions(fit_iterations=1))
     curved = ~np.asarray(st.straight)
     assert not np.any(np.asarray(short.converged)[curved])
     assert not np.any(np.asarray(short.within_tolerance)[curved])
@@ -355,7 +402,6 @@ def test_hydrostatics_derivative_wrt_station_samples_matches_finite_differences(
     against central differences in a random direction (ends included)."""
     import equinox as eqx
 
-    from diffhull._fit import fit_stations
     from diffhull._loft import loft
 
     h, o = sailing_hull, dh.DesignOptions()
@@ -368,14 +414,16 @@ def test_hydrostatics_derivative_wrt_station_samples_matches_finite_differences(
 
     x = st.points
     v = jnp.asarray(np.random.default_rng(4).standard_normal(x.shape)) * 0.01
-    fj = jax.jit(f)
+    both = _jvp_and_vjp(f)
     step = 1e-5
-    fd = (np.asarray(fj(x + step * v)) - np.asarray(fj(x - step * v))) / (2 * step)
-    y, jv = jax.jit(lambda x, v: jax.jvp(f, (x,), (v,)))(x, v)
+    ones = jnp.ones(7)
+    fd = (np.asarray(both((x + step * v,), (v,), ones)[0])
+          - np.asarray(both((x - step * v,), (v,), ones)[0])) / (2 * step)
+    y, jv, _ = both((x,), (v,), ones)
     scale = np.abs(np.asarray(y)) + 1e-3
     size = np.max(np.abs(fd / scale))
     assert size > 1e-4
     np.testing.assert_allclose(np.asarray(jv) / scale, fd / scale, rtol=0, atol=1e-6 * size)
     c = jnp.asarray(np.random.default_rng(5).standard_normal(y.shape)) / scale
-    (g,) = jax.jit(lambda x, c: jax.vjp(f, x)[1](c))(x, c)
+    (g,) = both((x,), (v,), c)[2]
     assert abs(float(jnp.sum(g * v)) - float(jnp.sum(c * jv))) <= 1e-10 * float(jnp.sum(jnp.abs(c * jv)))
