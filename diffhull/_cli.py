@@ -123,16 +123,23 @@ class _StepProcess:
             except (OSError, subprocess.TimeoutExpired):
                 pass
             finally:
-                if proc.poll() is None:
-                    proc.kill()
-                    proc.wait()
+                _stop(proc)
         return _step_in_process(surface, path, both_sides)
 
     def close(self) -> None:
-        if self.proc is not None:
-            self.proc.kill()
-            self.proc.wait()
-            self.proc = None
+        proc, self.proc = self.proc, None
+        if proc is not None:
+            _stop(proc)
+
+
+def _stop(proc) -> None:
+    """End a worker (if it still runs) and close its pipes."""
+    if proc.poll() is None:
+        proc.kill()
+    for pipe in (proc.stdin, proc.stdout, proc.stderr):
+        if pipe is not None:
+            pipe.close()
+    proc.wait()
 
 
 def _beside_the_design(options, modules=()) -> threading.Thread:
