@@ -40,6 +40,7 @@ _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL 
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
 _MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
 _TOL = 1e-9  # feasibility of the polished solution, in the scaled ordinates
+_IP_STEPS = 40  # interior-point steps of `_interior_point`
 
 
 @functools.lru_cache(maxsize=16)
@@ -126,10 +127,11 @@ def _kkt(H, A, b, G, h, keep):
     return sol[:n], sol[n + ne :]
 
 
-def _interior_point(Q, q, G, h, iterations: int = 40):
+def _interior_point(Q, q, G, h):
     """Mehrotra predictor–corrector primal–dual interior point for the strictly convex
-    ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), a fixed number of
-    steps (a lane stops moving once converged). Returns ``(u, s, z, converged)``."""
+    ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), `_IP_STEPS` steps
+    (a lane stops moving once converged). Returns ``(s, z)``, the slacks and multipliers
+    of the inequalities, from which `solve_qp` takes the active set."""
     m = G.shape[0]
     u0 = jnp.linalg.solve(Q, -q)
     s0 = h - G @ u0
@@ -168,8 +170,8 @@ def _interior_point(Q, q, G, h, iterations: int = 40):
         u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
         return u, s, z, done | conv
 
-    u, s, z, done = jax.lax.fori_loop(0, iterations, step, (u0, s0, z0, jnp.asarray(False)))
-    return u, s, z, done
+    _, s, z, _ = jax.lax.fori_loop(0, _IP_STEPS, step, (u0, s0, z0, jnp.asarray(False)))
+    return s, z
 
 
 def solve_qp(qp: _QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
@@ -186,7 +188,7 @@ def solve_qp(qp: _QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array,
     # a row that the equalities already fix (e.g. y ≥ 0 where an end value is 0) is
     # 0 ≤ ±rounding in the null space: drop it from the interior point
     fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
-    u, s, z, _ = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
+    s, z = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
     z = jnp.where(fixed, 0.0, z)
     keep = _independent(A, G, z - s, z > s)
     c_s, lam_s = _kkt(H, A, b, G, h, keep)
