@@ -246,11 +246,17 @@ def test_vmap_equals_loop(wigley):
     np.testing.assert_allclose(batched, loop, rtol=1e-12)
 
 
-def test_vmap_over_speeds_is_the_batched_curve_with_its_derivatives(wigley, monkeypatch):
+def _net_rw(wigley):
+    def rw(cp, u, **kw):
+        return michell(_with_net(wigley, cp), u, draught=T, **kw)
+
+    return rw
+
+
+def test_vmap_over_speeds_is_the_batched_curve_with_its_gradient(wigley, monkeypatch):
     """`jax.vmap` of `michell` over speeds alone runs `michell_curve`'s batches of speeds
-    (`_resistance_batch`, not a plain vmap of the single-speed program); its jvp and
-    gradients stay those of single calls; batches of water densities or of hulls equal
-    loops."""
+    (`_resistance_batch`, not a plain vmap of the single-speed program), and the gradient
+    through it is the single calls' (the --slow test below: jvp, d/dU, other batches)."""
     calls = []
     inner = michell_module._resistance_batch
     monkeypatch.setattr(michell_module, "_resistance_batch", lambda *a: calls.append(1) or inner(*a))
@@ -259,15 +265,18 @@ def test_vmap_over_speeds_is_the_batched_curve_with_its_derivatives(wigley, monk
     assert calls, "vmap over speeds did not take the batched rule"
     curve = dh.resistance.michell_curve(wigley, us, draught=T).resistance
     np.testing.assert_allclose(np.asarray(batched), np.asarray(curve), rtol=1e-14)
-    us = us[1:4]
-
-    def rw(cp, u, **kw):
-        return michell(_with_net(wigley, cp), u, draught=T, **kw)
-
-    cp = wigley.control_points
+    rw, cp, us = _net_rw(wigley), wigley.control_points, us[1:4]
     grad = jax.grad(lambda c: jnp.sum(jax.vmap(lambda u: rw(c, u))(us)))(cp)
     loop = sum(jax.grad(rw)(cp, u) for u in us)
     np.testing.assert_allclose(grad, loop, rtol=1e-12, atol=1e-14 * np.max(np.abs(loop)))
+
+
+@pytest.mark.slow
+def test_vmap_over_speeds_keeps_jvp_and_other_batches(wigley):
+    """Under the batching rule: the jvp over speeds and d/dU equal single calls; batches of
+    water densities and of hulls (the plain vmap branches) equal loops."""
+    rw, cp = _net_rw(wigley), wigley.control_points
+    us = jnp.asarray(speed(np.array([0.3, 0.45, 0.6])))
     tangent = jnp.ones_like(cp)
     jvp = jax.jvp(lambda c: jax.vmap(lambda u: rw(c, u))(us), (cp,), (tangent,))[1]
     np.testing.assert_allclose(jvp, [jax.jvp(lambda c, u=u: rw(c, u), (cp,), (tangent,))[1] for u in us], rtol=1e-12)
