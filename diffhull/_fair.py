@@ -212,6 +212,42 @@ def _equalities(n, L, y0, y1, slope0, slope1, area, moment, scale):
     return A, b
 
 
+def _numpy_rows(knots, t, deriv=0):
+    """`_rows` by NumPy for any concrete ``t`` (the eager explanations)."""
+    return _basis_numpy(np.asarray(knots), FAIR_DEGREE, np.asarray(t, dtype=float), deriv)
+
+
+def _sac_equalities(p: HullParameters, options: DesignOptions, rows=_rows):
+    """The fair SAC's equalities ``A ĉ = b`` in its scaled ordinates ĉ = c/scale: the
+    `_equalities` (ends, end slopes, displacement, its moment about x = 0, rows 0–5), then
+    y'(XMAX) = 0, that basis row from ``rows``. Returns ``(A, b, scale)``."""
+    n = options.curve_ctrl
+    L = p.lwl
+    scale = p.displacement / L
+    A, b = _equalities(
+        n, L, p.sac_area_aft, p.sac_area_fore,
+        jnp.tan(jnp.deg2rad(p.sac_angle_aft)), -jnp.tan(jnp.deg2rad(p.sac_angle_fore)),
+        p.displacement, p.displacement * p.lcb, scale,
+    )
+    tau = p.x_max / L
+    A = jnp.concatenate([A, rows(_static(n)[0], tau[None], 1)])
+    b = jnp.concatenate([b, jnp.zeros(1)])
+    return A, b, scale
+
+
+def _waterline_equalities(p: HullParameters, options: DesignOptions):
+    """The fair waterline's `_equalities` ``A ĉ = b`` (ends, end slopes, AWP/2, its moment
+    about x = 0, rows 0–5) in its scaled ordinates ĉ = c/scale. Returns ``(A, b, scale)``."""
+    L = p.lwl
+    scale = p.awp / (2 * L)
+    A, b = _equalities(
+        options.curve_ctrl, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore,
+        jnp.tan(jnp.deg2rad(p.wl_angle_aft)), -jnp.tan(jnp.deg2rad(p.wl_angle_fore)),
+        0.5 * p.awp, 0.5 * p.awp * p.lcf, scale,
+    )
+    return A, b, scale
+
+
 def _station_xi(options: DesignOptions) -> np.ndarray:
     return np.linspace(0.0, 1.0, options.n_stations)[1:-1]
 
@@ -318,13 +354,7 @@ def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
     the SAC's ``area`` at the interior stations; returns ``(c, ok, realistic, possible)``."""
     n = options.curve_ctrl
     knots, _, _, _, gram = _static(n)
-    L = p.lwl
-    scale = p.awp / (2 * L)
-    A, b = _equalities(
-        n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore,
-        jnp.tan(jnp.deg2rad(p.wl_angle_aft)), -jnp.tan(jnp.deg2rad(p.wl_angle_fore)),
-        0.5 * p.awp, 0.5 * p.awp * p.lcf, scale,
-    )
+    A, b, scale = _waterline_equalities(p, options)
     A, b = _unit(A, b)
     H = jnp.asarray(gram / np.max(np.abs(gram)))
     tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
@@ -365,19 +395,10 @@ def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
 def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
     """Area ordinates of the fair SAC (y ≥ 0, one maximum at XMAX); returns
     ``(c, ok, realistic)``."""
-    n = options.curve_ctrl
-    knots, _, _, _, gram = _static(n)
-    L = p.lwl
-    scale = p.displacement / L
-    A, b = _equalities(
-        n, L, p.sac_area_aft, p.sac_area_fore,
-        jnp.tan(jnp.deg2rad(p.sac_angle_aft)), -jnp.tan(jnp.deg2rad(p.sac_angle_fore)),
-        p.displacement, p.displacement * p.lcb, scale,
-    )
-    tau = p.x_max / L
-    A = jnp.concatenate([A, _rows(knots, tau[None], 1)])
-    b = jnp.concatenate([b, jnp.zeros(1)])
+    knots, _, _, _, gram = _static(options.curve_ctrl)
+    A, b, scale = _sac_equalities(p, options)
     A, b = _unit(A, b)
+    tau = p.x_max / p.lwl
     H = jnp.asarray(gram / np.max(np.abs(gram)))
     G = _shape_rows(knots, tau)
     h = jnp.zeros(G.shape[0])
@@ -414,17 +435,11 @@ def _lp_range(A, b, G, h, row):
 def explain_sac(p: HullParameters, options: DesignOptions) -> str:
     """Why no fair SAC exists (eager, for the error message): the range of LCB that the
     other constraints allow, or that they conflict without it."""
-    n = options.curve_ctrl
-    knots, _, _, mom, _ = _static(n)
+    knots, _, _, mom, _ = _static(options.curve_ctrl)
     L, disp = float(p.lwl), float(p.displacement)
-    scale = disp / L
-    A, b = (np.asarray(v) for v in _equalities(
-        n, p.lwl, p.sac_area_aft, p.sac_area_fore,
-        jnp.tan(jnp.deg2rad(p.sac_angle_aft)), -jnp.tan(jnp.deg2rad(p.sac_angle_fore)),
-        p.displacement, p.displacement * p.lcb, scale))
+    A, b, scale = (np.asarray(v) for v in _sac_equalities(p, options, _numpy_rows))
+    scale = float(scale)
     tau = float(p.x_max) / L
-    A = np.concatenate([A, _basis_numpy(np.asarray(knots), FAIR_DEGREE, np.array([tau]), 1)])
-    b = np.concatenate([b, [0.0]])
     G = np.asarray(_shape_rows(knots, np.float64(tau)))
     h = np.zeros(G.shape[0])
     keep = [i for i in range(A.shape[0]) if i != 5]  # all but the moment
@@ -453,13 +468,9 @@ def explain_waterline(p: HullParameters, area, options: DesignOptions) -> str:
         return ("no waterline half-breadth makes these stations buildable (q in options.station_q="
                 f"{options.station_q}, T_n > k*b, the above-water tangents meeting): {where}; change "
                 "the SAC (displacement, lcb, x_max), draught, centreline, deadrise_angle or the deckline")
-    n = options.curve_ctrl
-    knots, _, integral, _, _ = _static(n)
-    scale = float(p.awp) / (2 * L)
-    A, b = (np.asarray(v) for v in _equalities(
-        n, p.lwl, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore,
-        jnp.tan(jnp.deg2rad(p.wl_angle_aft)), -jnp.tan(jnp.deg2rad(p.wl_angle_fore)),
-        0.5 * p.awp, 0.5 * p.awp * p.lcf, scale))
+    knots, _, integral, _, _ = _static(options.curve_ctrl)
+    A, b, scale = (np.asarray(v) for v in _waterline_equalities(p, options))
+    scale = float(scale)
     rows = _basis_numpy(np.asarray(knots), FAIR_DEGREE, xi, 0)
     fin = np.isfinite(hi)
     G = np.concatenate([-rows, rows[fin]])
