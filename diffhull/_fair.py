@@ -419,6 +419,18 @@ def fair_control_points(c: Float[Array, " n"], lwl) -> Float[Array, "n 2"]:
     return jnp.stack([lwl * greville, c], axis=-1)
 
 
+def fair_curve(c, ok, p: HullParameters, options: DesignOptions, residual_of):
+    """The solved fair curve of ordinates ``c`` (``ok`` from its QP): its control points,
+    knot vector, residual ``residual_of(control_points, knots, FAIR_DEGREE, p)`` and whether
+    it converged (``ok``, every residual below 1e-9 and finite control points). Returns
+    ``(control_points, knots, residual, converged)``."""
+    cp = fair_control_points(c, p.lwl)
+    knots = fair_knots(options.curve_ctrl)
+    r = residual_of(cp, np.asarray(knots), FAIR_DEGREE, p)
+    converged = ok & jnp.all(jnp.abs(r) < 1e-9) & jnp.all(jnp.isfinite(cp))
+    return cp, knots, r, converged
+
+
 def _lp_range(A, b, G, h, row):
     """[min, max] of ``row·c`` over ``A c = b``, ``G c ≤ h`` (SciPy's HiGHS), or None."""
     from scipy.optimize import linprog

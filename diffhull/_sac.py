@@ -79,13 +79,10 @@ def solve_sac(p: HullParameters, options: DesignOptions) -> SAC:
 
 
 def _fair_sac(p: HullParameters, options: DesignOptions) -> SAC:
-    from ._fair import FAIR_DEGREE, fair_control_points, fair_knots, fair_sac_ordinates
+    from ._fair import FAIR_DEGREE, fair_curve, fair_sac_ordinates
 
     c, ok, realistic = fair_sac_ordinates(p, options)
-    cp = fair_control_points(c, p.lwl)
-    knots = fair_knots(options.curve_ctrl)
-    r = _residual_of(cp, np.asarray(knots), FAIR_DEGREE, p)
-    converged = ok & jnp.all(jnp.abs(r) < 1e-9) & jnp.all(jnp.isfinite(cp))
+    cp, knots, r, converged = fair_curve(c, ok, p, options, _residual_of)
     return SAC(cp, r, realistic & converged, converged, jnp.asarray(jnp.nan), knots, FAIR_DEGREE)
 
 

@@ -85,13 +85,10 @@ def solve_waterline(p: HullParameters, options: DesignOptions, sac=None) -> Wate
 
 def _fair_waterline(p: HullParameters, sac, options: DesignOptions) -> Waterline:
     from ._curves import ordinate_at_x
-    from ._fair import FAIR_DEGREE, _station_xi, fair_control_points, fair_knots, fair_waterline_ordinates
+    from ._fair import FAIR_DEGREE, _station_xi, fair_curve, fair_waterline_ordinates
 
     x = p.lwl * jnp.asarray(_station_xi(options))
     area = ordinate_at_x(sac, x)
     c, ok, realistic, possible = fair_waterline_ordinates(p, area, options)
-    cp = fair_control_points(c, p.lwl)
-    knots = fair_knots(options.curve_ctrl)
-    r = _residual_of(cp, np.asarray(knots), FAIR_DEGREE, p)
-    converged = ok & jnp.all(jnp.abs(r) < 1e-9) & jnp.all(jnp.isfinite(cp))
+    cp, knots, r, converged = fair_curve(c, ok, p, options, _residual_of)
     return Waterline(cp, r, realistic & converged, converged & jnp.all(possible), jnp.asarray(jnp.nan), knots, FAIR_DEGREE)
