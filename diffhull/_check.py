@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._design import SAC_PARAMETERS, WATERLINE_PARAMETERS, design, stage_message
+from ._design import SAC_PARAMETERS, WATERLINE_PARAMETERS, curve_status, design, stage_message
 from ._errors import STATUS
 from ._params import DesignOptions, HullParameters
 from ._rules import (  # noqa: F401  (re-exported: the rules are part of check's contract)
@@ -59,13 +59,7 @@ def check(params: HullParameters, options: DesignOptions | None = None) -> list[
         return []
     curve_names = {"sac": SAC_PARAMETERS, "waterline": WATERLINE_PARAMETERS}
     curves_ok = True
-    fair = options.curves == "fair"
-    for curve, failed, unreal in (
-        ("sac", STATUS.sac_not_converged, STATUS.sac_unrealistic) if not fair
-        else ("sac", STATUS.sac_infeasible, STATUS.sac_infeasible),
-        ("waterline", STATUS.waterline_not_converged, STATUS.waterline_unrealistic) if not fair
-        else ("waterline", STATUS.waterline_infeasible, STATUS.waterline_infeasible),
-    ):
+    for curve, (failed, unreal) in curve_status(options).items():
         solved = getattr(hull, curve)
         if not bool(solved.converged) or not bool(solved.realistic):
             curves_ok = False

@@ -25,13 +25,25 @@ def _inputs_finite(params: HullParameters) -> Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
 
 
+def curve_status(options: DesignOptions) -> dict[str, tuple[int, int]]:
+    """The `STATUS` codes of a curve (``"sac"``, ``"waterline"``) that did not converge and
+    of one that is not realistic, as ``(not_converged, unrealistic)``, for the curve method
+    of ``options``: with ``curves="fair"`` both are the curve's infeasible code."""
+    if options.curves == "fair":
+        return {"sac": (STATUS.sac_infeasible,) * 2, "waterline": (STATUS.waterline_infeasible,) * 2}
+    return {
+        "sac": (STATUS.sac_not_converged, STATUS.sac_unrealistic),
+        "waterline": (STATUS.waterline_not_converged, STATUS.waterline_unrealistic),
+    }
+
+
 def _stages(params: HullParameters, options: DesignOptions) -> Hull:
     sac = solve_sac(params, options)
     wl = solve_waterline(params, options, sac=sac)
     stations = build_stations(params, sac, wl, options)
     fits = fit_stations(stations, options)
     surface, v = loft(fits, options.loft_degree)
-    fair = options.curves == "fair"
+    curve_codes = curve_status(options)
     status = jnp.select(
         [
             ~_inputs_finite(params),
@@ -45,10 +57,8 @@ def _stages(params: HullParameters, options: DesignOptions) -> Hull:
         ],
         [
             STATUS.invalid_input,
-            STATUS.sac_infeasible if fair else STATUS.sac_not_converged,
-            STATUS.sac_infeasible if fair else STATUS.sac_unrealistic,
-            STATUS.waterline_infeasible if fair else STATUS.waterline_not_converged,
-            STATUS.waterline_infeasible if fair else STATUS.waterline_unrealistic,
+            *curve_codes["sac"],
+            *curve_codes["waterline"],
             STATUS.station_infeasible,
             STATUS.fit_tolerance,
             STATUS.loft_failed,
