@@ -64,11 +64,14 @@ def _closed_mesh(surface_or_hull, n_u: int, n_v: int) -> tuple[np.ndarray, np.nd
     faces = faces[distinct & (np.linalg.norm(cross, axis=1) > _MERGE * longest)]
     # a triangle lying in the centreplane (keel and stem meeting) comes with its mirror
     # image, the same vertices in the opposite order: a zero-thickness fin; drop both
+    corners = np.ascontiguousarray(np.sort(faces, axis=1).astype(np.int64))
     n = np.int64(len(verts))
-    corners = np.sort(faces, axis=1).astype(np.int64)
-    _, inverse, counts = np.unique((corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2],
-                                   return_inverse=True, return_counts=True)  # fmt: skip
-    faces = faces[counts[inverse] == 1]
+    if len(verts) < 2**21:  # one int64 key per face, n³ < 2⁶³
+        key = (corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2]
+    else:
+        key = corners.view(np.dtype((np.void, 24))).ravel()
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    faces = faces[counts[inverse.ravel()] == 1]
     used, faces = np.unique(faces, return_inverse=True)
     verts, faces = verts[used], faces.reshape(-1, 3)
     tri = verts[faces]
