@@ -321,6 +321,7 @@ def test_damaged_or_stale_entry_is_traced_again_silently(programs, monkeypatch, 
 
 def test_traced_arguments_and_no_folder_take_the_plain_jit(programs):
     import equinox as eqx
+    import jax.numpy as jnp
 
     from diffhull import _programs
 
@@ -329,9 +330,14 @@ def test_traced_arguments_and_no_folder_take_the_plain_jit(programs):
     traced = jax.jit(lambda a: _programs.run("scaled", f, {"a": a, "b": a[0]}, (2.0, 3))["y"])(np.arange(3.0))
     np.testing.assert_array_equal(traced, np.arange(3.0) * 2.0)
     assert calls["export"] == 0 and not folder.exists()
-    with _programs.enabled(folder):
+    with _programs.enabled(folder.parent / "inner"):
         pass
     assert _programs._FOLDER == folder  # the outer block's folder is restored
+    with _programs.enabled(folder):  # outside any folder: the plain jitted call
+        _programs._FOLDER = None
+        out = _programs.run("scaled", f, {"a": jnp.arange(3.0), "b": jnp.asarray(1.0)}, (2.0, 3))
+    np.testing.assert_array_equal(out["y"], np.arange(3.0) * 2.0 + 1.0)
+    assert calls["export"] == 0 and not folder.exists()
 
 
 def _differ(run, other):
