@@ -32,6 +32,7 @@ from jaxtyping import Array, Bool, Float
 
 from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions, HullParameters
+from ._stations import q_terms, station_geometry
 
 FAIR_DEGREE = 3
 _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
@@ -303,19 +304,15 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions):
     q(b) and m₁(b)·(y_d − b) decrease with b, so ``lo`` is one bisection; ``hi`` is closed
     form. Derivatives: one Newton step from the gradient-stopped bisection root (the
     implicit-function derivative) where the root is interior."""
-    xi = jnp.asarray(_station_xi(options))
-    k = jnp.tan(jnp.deg2rad(p.deadrise_angle(xi)))
-    tn = p.draught - p.centreline(xi)
-    yd, zd = p.deckline_halfbreadth(xi), p.deckline_height(xi)
-    delta = jnp.deg2rad(p.deck_angle(xi))
+    _, tn, k, yd, zd, delta = station_geometry(p, jnp.asarray(_station_xi(options)))
     q_min, q_max = options.station_q
     mu = _HEAD_MARGIN
     cz = zd - p.draught
     cot = jnp.cos(delta) / jnp.sin(delta)
 
     def q_of(b, S, k, tn):
-        den = 2 * tn * b - S - k * b**2
-        return jnp.where(den > 0, (S - k * b**2) / jnp.where(den > 0, den, 1.0), jnp.inf)
+        num, den = q_terms(S, b, k, tn)
+        return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
 
     def phi(b, S, k, tn, yd, cz):
         q = q_of(b, S, k, tn)

@@ -10,8 +10,9 @@ from jaxtyping import Array, Bool, Float
 from ._curves import ordinate_at_x
 from ._params import DesignOptions, HullParameters
 from ._roots import bracketed_newton
-from ._sac import SAC
-from ._waterline import Waterline
+
+# SAC and Waterline are not imported (the curves are duck-typed): the fair waterline
+# (_fair, imported by _sac and _waterline) is built to the station rules defined here
 
 
 class Stations(eqx.Module):
@@ -52,6 +53,26 @@ class Stations(eqx.Module):
     4 deck not above the waterline, 5 area without breadth, 6 not finite."""
 
 
+def station_geometry(p: HullParameters, xi):
+    """The profiles of ``p`` that shape the stations at x/LWL = ``xi``: keel height z_k
+    (centreline), local draught T_n = T − z_k, deadrise slope k = tan β, deck point C2
+    (y_d, z_d) and deck angle δ in radians. Returns ``(z_k, T_n, k, y_d, z_d, δ)``."""
+    zk = p.centreline(xi)
+    tn = p.draught - zk
+    k = jnp.tan(jnp.deg2rad(p.deadrise_angle(xi)))
+    yd, zd = p.deckline_halfbreadth(xi), p.deckline_height(xi)
+    delta = jnp.deg2rad(p.deck_angle(xi))
+    return zk, tn, k, yd, zd, delta
+
+
+def q_terms(area, b, k, tn):
+    """Numerator and denominator of Eq. (17)'s exponent for sectional area ``area`` (S) and
+    half-breadth ``b`` (B = 2b): q = (4S − k·B²)/(4·T_n·B − 4S − k·B²) = num/den with
+    ``num = S − k·b²``, ``den = 2·T_n·b − S − k·b²``; a station has q > 0 only where
+    both are positive. Returns ``(num, den)``."""
+    return area - k * b**2, 2 * tn * b - area - k * b**2
+
+
 def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
@@ -82,31 +103,25 @@ def _even_length_params(lin, head, q, n: int, iterations: int = 40):
     return jnp.where(inner, s - (ell(s, lin_, head_, q_) - target) / jnp.where(inner, d, 1.0), 0.0)
 
 
-def station_offsets(sac: SAC, wl: Waterline, x: Float[Array, " n"]):
-    """S(x) and b(x) by solving X(t) = x on the SAC and waterline (Sec. 3.3)."""
+def station_offsets(sac, wl, x: Float[Array, " n"]):
+    """S(x) and b(x) by solving X(t) = x on the solved `SAC` and `Waterline` (Sec. 3.3)."""
     return ordinate_at_x(sac, x), ordinate_at_x(wl, x)
 
 
-def build_stations(
-    p: HullParameters, sac: SAC, wl: Waterline, options: DesignOptions
-) -> Stations:
-    """Stations at ``n_stations`` evenly spaced x in [0, LWL] (Sec. 3.3)."""
+def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Stations:
+    """Stations at ``n_stations`` evenly spaced x in [0, LWL] (Sec. 3.3) of the solved `SAC`
+    ``sac`` and `Waterline` ``wl``."""
     n = options.n_stations
     xi = jnp.linspace(0.0, 1.0, n)
     x = p.lwl * xi
     area, b = station_offsets(sac, wl, x)
-    zk = p.centreline(xi)
-    tn = p.draught - zk
-    k = jnp.tan(jnp.deg2rad(p.deadrise_angle(xi)))
-    yd, zd = p.deckline_halfbreadth(xi), p.deckline_height(xi)
-    delta = jnp.deg2rad(p.deck_angle(xi))
+    zk, tn, k, yd, zd, delta = station_geometry(p, xi)
     scale = jnp.maximum(p.lwl, 1.0)
 
     degenerate = b <= 1e-9 * scale
     b_s = jnp.where(degenerate, 1.0, b)
     s_s = jnp.where(degenerate, 1.0, area)
-    num = s_s - k * b_s**2  # q = (4S − k·B²)/(4·T_n·B − 4S − k·B²), with B = 2b
-    den = 2 * tn * b_s - s_s - k * b_s**2
+    num, den = q_terms(s_s, b_s, k, tn)
     q_ok = (num > 0) & (den > 0)
     q = jnp.where(degenerate, 1.0, jnp.where(q_ok, num / jnp.where(q_ok, den, 1.0), 1.0))
     head = tn - k * b  # T_n − k·B/2, the height the power term must climb
