@@ -204,20 +204,19 @@ def _load(path: Path, key: str):
         return None
 
 
+def _node_types(treedef):
+    """The node type of every node of ``treedef``, depth first (with repeats)."""
+    data = treedef.node_data()
+    if data is not None:
+        yield data[0]
+    for child in treedef.children():
+        yield from _node_types(child)
+
+
 def _types(exported) -> set[type]:
     """The custom pytree node types of the exported program's inputs and outputs."""
-    found: set[type] = set()
-
-    def walk(treedef):
-        data = treedef.node_data()
-        if data is not None and data[0] not in (tuple, list, dict, type(None)):
-            found.add(data[0])
-        for child in treedef.children():
-            walk(child)
-
-    walk(exported.in_tree)
-    walk(exported.out_tree)
-    return found
+    return {t for treedef in (exported.in_tree, exported.out_tree) for t in _node_types(treedef)
+            if t not in (tuple, list, dict, type(None))}
 
 
 def _register(tree_or_treedef) -> None:
@@ -228,15 +227,9 @@ def _register(tree_or_treedef) -> None:
         if isinstance(tree_or_treedef, jax.tree_util.PyTreeDef)
         else jax.tree_util.tree_structure(tree_or_treedef)
     )
-
-    def walk(t):
-        data = t.node_data()
-        if data is not None and isinstance(data[0], type) and issubclass(data[0], eqx.Module):
-            _register_type(data[0])
-        for child in t.children():
-            walk(child)
-
-    walk(treedef)
+    for t in _node_types(treedef):
+        if isinstance(t, type) and issubclass(t, eqx.Module):
+            _register_type(t)
 
 
 class _Empty(eqx.Module):
