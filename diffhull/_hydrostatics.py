@@ -137,11 +137,9 @@ def hydrostatics(
     ``n_v=12``, 8e-8 with the default ``n_v=24`` and 1.1e-8 with ``n_v=32``; on the
     patrol boat 9e-8 already with ``n_v=12``.
     """
-    surface, draught = surface_and_draught(surface_or_hull, draught, "hydrostatics")
-    u_knots = _fit_u_knots(surface) if surface is not surface_or_hull else None
+    surface, d, u_knots = surface_draught_and_knots(surface_or_hull, draught, "hydrostatics")
     from ._programs import run
 
-    d = jnp.asarray(draught, dtype=float)
     return run("hydrostatics", _surface_hydrostatics, surface, d, n_v, n_u, u_knots)
 
 
@@ -191,6 +189,15 @@ def surface_and_draught(surface_or_hull, draught, func: str):
             raise ValueError(f"draught is required when {func}() is given a bare BSplineSurface")
         return surface_or_hull, draught
     raise TypeError(f"expected a Hull or a BSplineSurface, got {type(surface_or_hull).__name__}")
+
+
+def surface_draught_and_knots(surface_or_hull, draught, func: str):
+    """`surface_and_draught` (``func`` names the caller in its errors) with the draught as a
+    float array, and the u knots to compile for: a `Hull`'s static fit knots
+    (`_fit_u_knots`), ``None`` for a bare surface. Returns ``(surface, draught, u_knots)``."""
+    surface, draught = surface_and_draught(surface_or_hull, draught, func)
+    u_knots = _fit_u_knots(surface) if surface is not surface_or_hull else None
+    return surface, jnp.asarray(draught, dtype=float), u_knots
 
 
 @eqx.filter_jit

@@ -13,7 +13,7 @@ from jax.custom_derivatives import SymbolicZero
 from jaxtyping import Array, ArrayLike, Float
 
 from .._bspline import BSplineSurface, basis
-from .._hydrostatics import _fit_u_knots, _monotone_root, hydrostatics, surface_and_draught
+from .._hydrostatics import _monotone_root, hydrostatics, surface_draught_and_knots
 
 _T_NODES = 16  # Gauss–Legendre nodes per lambda panel
 _GRADE = 0.5  # ratio of the graded depth panels toward the waterline
@@ -54,12 +54,6 @@ class MichellCurve(eqx.Module):
     resistance: Float[Array, " n"]
     cw: Float[Array, " n"]
     wetted_area: Float[Array, ""]
-
-
-def _prepare(surface_or_hull, draught, func):
-    surface, draught = surface_and_draught(surface_or_hull, draught, func)
-    u_knots = _fit_u_knots(surface) if surface is not surface_or_hull else None
-    return surface, jnp.asarray(draught, dtype=float), u_knots
 
 
 def michell(
@@ -177,7 +171,7 @@ def michell(
           thesis, University of Maine (2009).
 
     """
-    surface, draught, u_knots = _prepare(surface_or_hull, draught, "michell")
+    surface, draught, u_knots = surface_draught_and_knots(surface_or_hull, draught, "michell")
     geometry, outer = _options(accuracy, lambda_panels=lambda_panels, lambda_max=lambda_max, n_kappa=n_kappa,
                                x_sub=x_sub, n_x=n_x, n_grade=n_grade, n_u=n_u)  # fmt: skip
     as_f = lambda a: jnp.asarray(a, dtype=float)
@@ -213,7 +207,7 @@ def michell_curve(
     batches. Jit-compiled and differentiable as `michell`.
 
     """
-    surface, draught, u_knots = _prepare(surface_or_hull, draught, "michell_curve")
+    surface, draught, u_knots = surface_draught_and_knots(surface_or_hull, draught, "michell_curve")
     geometry, outer = _options(accuracy, lambda_panels=lambda_panels, lambda_max=lambda_max, n_kappa=n_kappa,
                                x_sub=x_sub, n_x=n_x, n_grade=n_grade, n_u=n_u)  # fmt: skip
     speeds = jnp.asarray(speeds, dtype=float)
