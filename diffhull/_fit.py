@@ -60,17 +60,14 @@ def _constrained_lsq(t, points, d0, d1, spline: SpanPolynomials):
     interior rows ``G_II X = H_I − …`` (one Cholesky factorisation of the (N−3) × (N−3)
     interior block, shared by x and y) give X as an affine function of α and γ, and the
     α, γ rows then leave a 2 × 2 system (its Schur complement). The paper warns that the
-    normal equations can be ill-conditioned with many control points and uses SVD;
-    ``cond(G_II) = cond(B)²`` for the interior columns B of A. On both presets' stations
-    cond(B) ≤ 5.4 with the default 9 control points and ≤ 9.8 with 16, and the fitted
-    control points agree with a QR solution of the same problem to ≤ 4e-14 m with 6 to 16
-    control points (both presets; `benchmarks/fit_kernels.py` prints the default case). With 20
-    the sailing ship has a station whose B is nearly rank deficient (cond 4e10): there the
-    control points are undetermined along a null direction by any method (QR and this
-    differ by 0.66 m with the same sample distances to 4e-15 m). If B is rank deficient
-    (no samples under some interior basis function) the Cholesky factor is NaN, so are
-    the control points, and the station fails its tolerance check (NaN ≤
-    tolerance is False), so the status says so.
+    normal equations can be ill-conditioned with many control points and uses SVD:
+    ``cond(G_II) = cond(B)²`` for the interior columns B of A, which costs accuracy against
+    a QR solution only where B is ill-conditioned (`benchmarks/fit_kernels.py` compares
+    them). Where B is nearly rank deficient the control points are undetermined along a
+    null direction by any method (the fitted curve's distances to the samples are not). If
+    B is rank deficient (no samples under some interior basis function) the Cholesky
+    factor is NaN, so are the control points, and the station fails its tolerance check
+    (NaN ≤ tolerance is False), so the status says so.
 
     Derivatives come from the optimality conditions (`_lsq`'s JVP) with the forward's
     Cholesky factor, not from AD through the factorisation: forward-mode AD through
@@ -293,9 +290,9 @@ def _foot_points(spline: SpanPolynomials, steps: int, t, points, ctrl):
 def _foot_points_jvp(spline, steps, primals, tangents):
     """The implicit derivative of the foot point, ``dt = −(∂f/∂Q·dQ + ∂f/∂P·dP) / ∂f/∂t``
     at ``f = 0``, per sample; zero for the held ends, a foot point clipped to 0 or 1, or
-    ``∂f/∂t ≤ 0``. Exact for converged foot points, which the fit's reported ones are (the
-    next Newton step is at rounding level on both presets, `benchmarks/projection_residual.py`);
-    the starting ``t`` has no influence.
+    ``∂f/∂t ≤ 0``. Exact for converged foot points (``f = 0``;
+    `benchmarks/projection_residual.py` measures the fit's); the starting ``t`` has no
+    influence.
     Its reverse pass costs one evaluation of ``f``, not the Newton steps unrolled."""
     t, points, ctrl = primals
     _, d_points, d_ctrl = tangents

@@ -44,7 +44,7 @@ def _f(x) -> float:
 
 def _profiles_on_grid(p: HullParameters) -> dict[str, np.ndarray]:
     """Every profile of ``p`` on `_GRID`, evaluated by NumPy: `Profile`'s own interpolant
-    (`_params._hermite`) without a JAX program to compile (0.3–0.4 s of a first design)."""
+    (`_params._hermite`) without a JAX program to compile."""
     return {name: _hermite(np, np.asarray(getattr(p, name).x), np.asarray(getattr(p, name).value), _GRID, 0)
             for name in PROFILE_FIELDS}
 

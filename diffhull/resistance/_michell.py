@@ -263,8 +263,8 @@ _TWO_PI_LO = 1.9353071795864769253e-3
 def _cis(x: Array) -> tuple[Array, Array]:
     """``(cos x, sin x)``: x reduced to r ∈ [−π, π] with 2π in two parts (Cody & Waite
     1980), the Taylor series of degree 19 at r/4 (remainder < 1e-18) and two double-angle
-    steps; within 2e-15 for |x| ≤ 1e3, by multiply-adds only (XLA:CPU's float64
-    ``cos``/``sin`` cost about 10× this)."""
+    steps; within 2e-15 for |x| ≤ 1e3, by multiply-adds only (in place of XLA:CPU's
+    slower float64 ``cos``/``sin``)."""
     n = jnp.round(x / (2 * np.pi))
     a = 0.25 * ((x - n * _TWO_PI_HI) - n * _TWO_PI_LO)
     a2 = a * a
