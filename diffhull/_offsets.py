@@ -11,25 +11,26 @@ import numpy as np
 from ._bspline import BSplineSurface, surface_points
 
 
-def half_breadths(
-    surface: BSplineSurface, v: np.ndarray, z: np.ndarray, *, n_samples: int = 1001, newton: int = 4
-) -> np.ndarray:
-    """Half-breadth y where each iso-v curve first rises through each height z.
+def _crossing_u(
+    surface: BSplineSurface, v: np.ndarray, z: np.ndarray, *, n_samples: int, newton: int = 4
+) -> tuple[np.ndarray, np.ndarray]:
+    """u where each iso-v curve first rises through each height z, and whether it does:
+    ``(u, found)``, both ``(len(v), len(z))``.
 
-    Returns an array ``(len(v), len(z))``, NaN where the curve does not reach that
-    height (below the keel or above the deck). The crossing is bracketed on
-    ``n_samples`` points of u, then refined by Newton steps on z(u) = z kept inside
-    the bracket (to round-off, for the iso-curves' polynomial spans).
-    """
+    The crossing is bracketed on ``n_samples`` points of u, started by linear interpolation
+    inside the bracket and refined by ``newton`` Newton steps on z(u) = z kept inside the
+    bracket (to round-off, for the iso-curves' polynomial spans). A curve that starts at z
+    (to 1e-12) crosses it at u = 0. Where there is no crossing, u is 0 if the curve starts
+    above z and 1 if it stays below (its keel above, its deck edge below z)."""
     v = np.asarray(v, dtype=float)
     z = np.asarray(z, dtype=float)
     u = np.linspace(0.0, 1.0, n_samples)
     pts = surface_points(surface, u[:, None], v[None, :])  # (n_s, n_v, 3)
     zz = pts[..., 2]
-    out = np.full((v.size, z.size), np.nan)
     lo_u = np.zeros((v.size, z.size))
     hi_u = np.zeros((v.size, z.size))
     found = np.zeros((v.size, z.size), dtype=bool)
+    starts_above = np.zeros((v.size, z.size), dtype=bool)
     for k, level in enumerate(z):
         above = zz >= level  # (n_s, n_v)
         first = np.argmax(above, axis=0)
@@ -39,6 +40,7 @@ def half_breadths(
         lo_u[:, k] = u[i - 1]
         hi_u[:, k] = u[i]
         found[:, k] = ok | exact
+        starts_above[:, k] = above[0]
         lo_u[exact, k] = hi_u[exact, k] = 0.0
     # linear start inside the bracket, then bracketed Newton
     vv = np.broadcast_to(v[:, None], found.shape)
@@ -51,7 +53,23 @@ def half_breadths(
         dz = surface_points(surface, uc, vv, du=1)[..., 2]
         step = np.where(np.abs(dz) > 0, (p[..., 2] - z[None]) / np.where(np.abs(dz) > 0, dz, 1.0), 0.0)
         uc = np.clip(uc - step, lo_u, hi_u)
+    return np.where(found, uc, np.where(starts_above, 0.0, 1.0)), found
+
+
+def half_breadths(
+    surface: BSplineSurface, v: np.ndarray, z: np.ndarray, *, n_samples: int = 1001, newton: int = 4
+) -> np.ndarray:
+    """Half-breadth y where each iso-v curve first rises through each height z.
+
+    Returns an array ``(len(v), len(z))``, NaN where the curve does not reach that
+    height (below the keel or above the deck). The crossing is `_crossing_u`'s, bracketed
+    on ``n_samples`` points of u and refined by ``newton`` Newton steps (to round-off).
+    """
+    v = np.asarray(v, dtype=float)
+    uc, found = _crossing_u(surface, v, z, n_samples=n_samples, newton=newton)
+    vv = np.broadcast_to(v[:, None], found.shape)
     y = surface_points(surface, uc, vv)[..., 1]
+    out = np.full(found.shape, np.nan)
     out[found] = y[found]
     return out
 

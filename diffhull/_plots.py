@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ._bspline import curve_points, surface_points
-from ._offsets import default_waterlines, half_breadths
+from ._offsets import _crossing_u, default_waterlines, half_breadths
 
 
 def _figure(**kwargs):
@@ -147,23 +147,9 @@ _COLOURS = {"bottom": (0.72, 0.22, 0.16), "topsides": (0.93, 0.93, 0.90), "deck"
 
 
 def _waterline_u(surface, v: np.ndarray, z: float, n_samples: int = 401) -> np.ndarray:
-    """u where each iso-v curve rises through height ``z`` (0 where its keel is above
-    ``z``, 1 where its deck edge is below): bracketed on ``n_samples`` points, then Newton
-    steps kept inside the bracket."""
-    u = np.linspace(0.0, 1.0, n_samples)
-    zz = surface_points(surface, u[:, None], v[None, :])[..., 2]
-    above = zz >= z
-    first = np.argmax(above, axis=0)
-    cols = np.arange(v.size)
-    lo, hi = u[np.maximum(first - 1, 0)], u[first]
-    z_lo, z_hi = zz[np.maximum(first - 1, 0), cols], zz[first, cols]
-    uc = np.where(z_hi > z_lo, lo + (z - z_lo) / np.where(z_hi > z_lo, z_hi - z_lo, 1.0) * (hi - lo), lo)
-    for _ in range(4):
-        zc = surface_points(surface, uc, v)[..., 2]
-        dz = surface_points(surface, uc, v, du=1)[..., 2]
-        uc = np.clip(uc - np.where(dz > 0, (zc - z) / np.where(dz > 0, dz, 1.0), 0.0), lo, hi)
-    uc = np.where(above[0], 0.0, uc)  # keel above z
-    return np.where(above.any(axis=0), uc, 1.0)  # deck edge below z
+    """u where each iso-v curve rises through height ``z`` (`_offsets._crossing_u` on
+    ``n_samples`` points): 0 where its keel is above ``z``, 1 where its deck edge is below."""
+    return _crossing_u(surface, v, np.array([z], dtype=float), n_samples=n_samples)[0][:, 0]
 
 
 def _shade(base, normals, light, half):
