@@ -142,7 +142,9 @@ SCALARS = ("displacement", "lcb", "x_max", "sac_angle_aft", "sac_angle_fore", "l
 
 def test_fair_curve_gradients_match_central_differences(preset_curves):
     """d(SAC and waterline ordinates)/d(every Table 1 scalar) by forward mode against central
-    differences, 1e-6 relative to the derivative's size."""
+    differences, 1e-6 relative to the derivative's size. One jvp per parameter, not a
+    jacfwd: a vmapped jvp batches the QP's LAPACK solves, and jaxlib 0.10.2's batched
+    LAPACK kernels can deadlock XLA:CPU's thread pool on two cores (seen twice here)."""
     p, _, _ = preset_curves
 
     def ordinates(values):
@@ -151,13 +153,14 @@ def test_fair_curve_gradients_match_central_differences(preset_curves):
         return jnp.concatenate([sac.control_points[:, 1], wl.control_points[:, 1]])
 
     v0 = jnp.asarray([float(getattr(p, n)) for n in SCALARS])
-    jac = np.asarray(jax.jacfwd(ordinates)(v0))
+    tangent = jax.jit(lambda v, d: jax.jvp(ordinates, (v,), (d,))[1])
     for j, name in enumerate(SCALARS):
         h = 1e-6 * max(1.0, abs(float(v0[j])))
         e = jnp.zeros_like(v0).at[j].set(h)
         fd = (np.asarray(ordinates(v0 + e)) - np.asarray(ordinates(v0 - e))) / (2 * h)
         scale = max(np.max(np.abs(fd)), 1e-3)
-        assert np.max(np.abs(jac[:, j] - fd)) < 1e-6 * scale + 1e-7, name
+        column = np.asarray(tangent(v0, jnp.zeros_like(v0).at[j].set(1.0)))
+        assert np.max(np.abs(column - fd)) < 1e-6 * scale + 1e-7, name
 
 
 def test_fair_vmap_equals_loop():
