@@ -41,8 +41,8 @@ def check(params: HullParameters, options: DesignOptions | None = None) -> list[
     6. If 1–5 hold, the design is run (eagerly, ``throw=False``) and every failure of
        its stages is reported: the SAC and waterline roots (none realistic), each
        infeasible station with its rule (``4S > k·B²``, ``4·T_n·B − 4S − k·B² > 0``,
-       ``T_n > k·B/2``, the above-water tangents meeting between C1 and C2, deck
-       above the waterline), each station missing the fit tolerance, closure.
+       ``T_n > k·B/2``, deck above the waterline), each station missing the fit
+       tolerance, closure.
 
     No bound on the displacement follows from the SAC angles alone: the SAC's middle
     control ordinate YP2 is free, so the largest area is not limited by αI, αF.

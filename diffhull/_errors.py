@@ -62,8 +62,8 @@ class STATUS:
         "the waterline Newton solve did not converge (awp, lcf, wl angles, lwl)",
         "the waterline root is not a ship shape: control points outside [0, lwl], not "
         "increasing, or negative half-breadths (awp, lcf, wl angles, wl end half-breadths)",
-        "a station is infeasible: q <= 0, T_n <= k*B/2, deck below the waterline, or the "
-        "above-water tangents do not meet (centreline, deadrise_angle, deckline, deck_angle)",
+        "a station is infeasible: q <= 0, T_n <= k*B/2 or deck below the waterline "
+        "(centreline, deadrise_angle, deckline, draught)",
         "a fitted station misses options.tolerance or its fit did not converge within "
         "options.fit_iterations; raise options.n_ctrl (see choose_n_ctrl)",
         "the lofted surface is not finite",

@@ -10,12 +10,12 @@ conditions as linear inequalities sampled along x:
 - SAC (solved first): y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL).
 - Waterline: y ≥ 0; at every interior station, the half-breadth bounds of
   `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
-  ``options.station_q``, T_n > k·b, the above-water tangents meeting; 2 % margins); one
-  widest point: the optimum without that condition when it has one, else y' ≥ 0 before
-  x_w and ≤ 0 after, x_w the best of a grid of candidates.
+  ``options.station_q``, T_n > k·b with a 2 % margin); one widest point: the fairest of
+  the optimum without that condition and those with y' ≥ 0 before x_w and ≤ 0 after, x_w
+  on a grid of candidates, that has one.
 
-Each problem is a small convex QP. A Mehrotra primal–dual interior point in the null space
-of the equalities finds its active set; the KKT system of the equalities and the active
+Each problem is a small convex QP (`diffhull._qp`). A Mehrotra primal–dual interior point
+in the null space of the equalities finds its active set; the KKT system of the equalities and the active
 inequalities is then solved exactly, so the equalities hold to rounding and derivatives
 (forward and reverse) are those of that linear solve: exact wherever the active set does
 not change.
@@ -28,10 +28,11 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, Float
 
 from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions, HullParameters
+from ._qp import QP, solve_qp, unit_rows
 from ._stations import q_terms, station_geometry
 
 FAIR_DEGREE = 3
@@ -39,9 +40,6 @@ _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
 _SIDE = 40  # monotonicity samples on each side of the widest point
 _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
-_MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
-_TOL = 1e-9  # feasibility of the polished solution, in the scaled ordinates
-_IP_STEPS = 40  # interior-point steps of `_interior_point`
 
 
 @functools.lru_cache(maxsize=16)
@@ -76,129 +74,6 @@ def _rows(knots, t, deriv=0) -> Array:
     if isinstance(t, np.ndarray):
         return jnp.asarray(_basis_numpy(np.asarray(knots), FAIR_DEGREE, t, deriv))
     return basis(np.asarray(knots), FAIR_DEGREE, t, deriv)
-
-
-def _unit(rows, rhs):
-    """Rows scaled to unit largest entry (the QP's conditioning), with their right sides."""
-    s = jnp.max(jnp.abs(rows), axis=-1)
-    s = jnp.where(s > 0, s, 1.0)
-    return rows / s[..., None], rhs / s
-
-
-class _QP:
-    """``min ½ cᵀHc`` s.t. ``A c = b``, ``G c ≤ h`` (static sizes, arrays traced)."""
-
-    def __init__(self, H, A, b, G, h):
-        self.H, self.A, self.b, self.G, self.h = H, A, b, G, h
-
-
-def _independent(A, G, score, active):
-    """Active inequality rows, most active first, kept only while they are linearly
-    independent of the equalities and the rows kept before (Gram–Schmidt)."""
-    n = A.shape[1]
-    q, _ = jnp.linalg.qr(A.T)
-    basis0 = jnp.zeros((n, n)).at[:, : A.shape[0]].set(q)
-    order = jnp.argsort(-score)
-
-    def body(i, carry):
-        vecs, count, keep = carry
-        j = order[i]
-        g = G[j]
-        r = g - vecs @ (vecs.T @ g)
-        nr = jnp.linalg.norm(r)
-        ok = active[j] & (nr > 1e-7 * jnp.linalg.norm(g)) & (count < n)
-        col = jnp.where(ok, r / jnp.where(ok, nr, 1.0), 0.0)
-        vecs = jax.lax.dynamic_update_slice(vecs, jnp.where(ok, col, vecs[:, jnp.minimum(count, n - 1)])[:, None],
-                                            (0, jnp.minimum(count, n - 1)))
-        return vecs, count + ok.astype(count.dtype), keep.at[j].set(ok)
-
-    init = (basis0, jnp.asarray(A.shape[0]), jnp.zeros(G.shape[0], bool))
-    return jax.lax.fori_loop(0, G.shape[0], body, init)[2]
-
-
-def _kkt(H, A, b, G, h, keep):
-    """Solve the KKT system of the equalities and the kept inequalities (as equalities)."""
-    n, ne, ni = H.shape[0], A.shape[0], G.shape[0]
-    Gk = G * keep[:, None]
-    top = jnp.concatenate([H, A.T, Gk.T], axis=1)
-    mid = jnp.concatenate([A, jnp.zeros((ne, ne + ni))], axis=1)
-    bot = jnp.concatenate([Gk, jnp.zeros((ni, ne)), jnp.diag(jnp.where(keep, 0.0, 1.0))], axis=1)
-    rhs = jnp.concatenate([jnp.zeros(n), b, jnp.where(keep, h, 0.0)])
-    sol = jnp.linalg.solve(jnp.concatenate([top, mid, bot]), rhs)
-    return sol[:n], sol[n + ne :]
-
-
-def _interior_point(Q, q, G, h):
-    """Mehrotra predictor–corrector primal–dual interior point for the strictly convex
-    ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), `_IP_STEPS` steps
-    (a lane stops moving once converged). Returns ``(s, z)``, the slacks and multipliers
-    of the inequalities, from which `solve_qp` takes the active set."""
-    m = G.shape[0]
-    u0 = jnp.linalg.solve(Q, -q)
-    s0 = h - G @ u0
-    s0 = jnp.where(jnp.min(s0) > 0, s0, s0 + 1.0 - jnp.min(s0))
-    z0 = jnp.ones(m)
-
-    def residuals(u, s, z):
-        return Q @ u + q + G.T @ z, G @ u + s - h
-
-    def direction(u, s, z, rd, rp, rc):
-        w = z / s
-        lhs = Q + G.T @ (w[:, None] * G)
-        du = jnp.linalg.solve(lhs, -rd - G.T @ ((z * rp - rc) / s))
-        ds = -rp - G @ du
-        dz = (-rc - z * ds) / s
-        return du, ds, dz
-
-    def max_step(v, dv):
-        ratio = jnp.where(dv < 0, -v / jnp.where(dv < 0, dv, -1.0), jnp.inf)
-        return jnp.minimum(1.0, jnp.min(ratio))
-
-    def step(_, state):
-        u, s, z, done = state
-        rd, rp = residuals(u, s, z)
-        mu = s @ z / m
-        du, ds, dz = direction(u, s, z, rd, rp, s * z)
-        a = jnp.minimum(max_step(s, ds), max_step(z, dz))
-        mu_aff = (s + a * ds) @ (z + a * dz) / m
-        sigma = (mu_aff / mu) ** 3
-        du, ds, dz = direction(u, s, z, rd, rp, s * z + ds * dz - sigma * mu)
-        a = 0.99 * jnp.minimum(max_step(s, ds), max_step(z, dz))
-        new = (u + a * du, s + a * ds, z + a * dz)
-        nrd, nrp = residuals(*new)
-        conv = (jnp.max(jnp.abs(nrd)) < 1e-12) & (jnp.max(jnp.abs(nrp)) < 1e-12) & (new[1] @ new[2] / m < 1e-13)
-        keep = done | ~jnp.all(jnp.isfinite(new[0]))
-        u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
-        return u, s, z, done | conv
-
-    _, s, z, _ = jax.lax.fori_loop(0, _IP_STEPS, step, (u0, s0, z0, jnp.asarray(False)))
-    return s, z
-
-
-def solve_qp(qp: _QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
-    """Solve ``qp``: `_interior_point` in the null space of the equalities (on
-    gradient-stopped data) finds the active set; the KKT system of the equalities and the
-    active inequalities is then solved exactly, and differentiably. Returns the solution,
-    whether it is verified optimal (feasible to `_TOL`, multipliers ≥ 0), and ½cᵀHc."""
-    H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
-    ne = A.shape[0]
-    qa, ra = jnp.linalg.qr(A.T, mode="complete")
-    Z = qa[:, ne:]
-    c0 = qa[:, :ne] @ jax.scipy.linalg.solve_triangular(ra[:ne].T, b, lower=True)
-    Gz, hz = G @ Z, h - G @ c0
-    # a row that the equalities already fix (e.g. y ≥ 0 where an end value is 0) is
-    # 0 ≤ ±rounding in the null space: drop it from the interior point
-    fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
-    s, z = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
-    z = jnp.where(fixed, 0.0, z)
-    keep = _independent(A, G, z - s, z > s)
-    c_s, lam_s = _kkt(H, A, b, G, h, keep)
-    scale = jnp.maximum(1.0, jnp.max(jnp.abs(c_s)))
-    feasible = jnp.all(G @ c_s <= h + _TOL * scale)
-    dual = jnp.all(jnp.where(keep, lam_s, 0.0) >= -_TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam_s))))
-    ok = feasible & dual & jnp.all(jnp.isfinite(c_s))
-    c, _ = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
-    return c, ok, 0.5 * c @ (qp.H @ c)
 
 
 def _equalities(n, L, y0, y1, slope0, slope1, area, moment, scale):
@@ -296,95 +171,93 @@ def _bisect_decreasing(phi, lo, hi, iterations: int = 60):
 def station_breadth_bounds(p: HullParameters, area, options: DesignOptions):
     """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
-    ``options.station_q``, T_n > k·b, and the above-water tangents meeting between C1 and
-    C2 (the waterline tangent's slope m₁ below the chord's; the deck tangent line crossing
-    the waterplane outboard of b), each with a 2 % margin. Returns ``(lo, hi, possible)``:
+    ``options.station_q`` and T_n > k·b with a 2 % margin. Returns ``(lo, hi, possible)``:
     ``possible`` is False where no breadth satisfies them all.
 
-    q(b) and m₁(b)·(y_d − b) decrease with b, so ``lo`` is one bisection; ``hi`` is closed
-    form. Derivatives: one Newton step from the gradient-stopped bisection root (the
+    q(b) decreases with b, so q = q_max (``lo``) and q = q_min (``hi``) are one bisection
+    each. Derivatives: one Newton step from the gradient-stopped bisection root (the
     implicit-function derivative) where the root is interior."""
-    _, tn, k, yd, zd, delta = station_geometry(p, jnp.asarray(_station_xi(options)))
+    _, tn, k, _, _, _ = station_geometry(p, jnp.asarray(_station_xi(options)))
     q_min, q_max = options.station_q
-    mu = _HEAD_MARGIN
-    cz = zd - p.draught
-    cot = jnp.cos(delta) / jnp.sin(delta)
 
     def q_of(b, S, k, tn):
         num, den = q_terms(S, b, k, tn)
         return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
 
-    def phi(b, S, k, tn, yd, cz):
-        q = q_of(b, S, k, tn)
-        m1 = k + q * (tn - k * b) / b
-        meet = m1 * jnp.maximum(yd - b, 0.0) / ((1 - _MEET_MARGIN) * cz) - 1.0
-        return jnp.maximum(q / q_max - 1.0, meet)
-
-    # the largest breadth: T_n > k·b, the deck tangent line crossing the waterplane outboard
-    # of b, and q ≥ q_min (q(b) decreases: a bisection)
-    hi = jnp.where(k > 0, (1 - mu) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
-    hi = jnp.minimum(hi, yd - cz * cot - _MEET_MARGIN * cz)
-    sg = [jax.lax.stop_gradient(v) for v in (area, k, tn, yd, cz)]
+    hi = jnp.where(k > 0, (1 - _HEAD_MARGIN) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
+    sg = [jax.lax.stop_gradient(v) for v in (area, k, tn)]
     b_cap = jnp.minimum(jax.lax.stop_gradient(hi), 1e3 * jnp.maximum(jax.lax.stop_gradient(p.lwl), 1.0))
     b_floor = jnp.full_like(b_cap, 1e-9)
-    b_qmin = _bisect_decreasing(lambda b: q_of(b, *sg[:3]) - q_min, b_floor, b_cap)
-    lo_root = _bisect_decreasing(lambda b: phi(b, *sg), b_floor, b_cap)
 
-    def polish(root, fn, args):
-        f, df = jax.jvp(lambda b: fn(b, *args), (root,), (jnp.ones_like(root),))
-        inner = jnp.isfinite(f) & (df != 0) & (root > b_floor) & (root < b_cap)
+    def root(q_bound):
+        fn = lambda b, S, k, tn: q_of(b, S, k, tn) / q_bound - 1.0
+        r = _bisect_decreasing(lambda b: fn(b, *sg), b_floor, b_cap)
+        f, df = jax.jvp(lambda b: fn(b, area, k, tn), (r,), (jnp.ones_like(r),))
+        inner = jnp.isfinite(f) & (df != 0) & (r > b_floor) & (r < b_cap)
         step = jnp.where(inner, f / jnp.where(inner, df, 1.0), 0.0)
-        return root - jnp.where(inner, step - jax.lax.stop_gradient(step), 0.0)
+        return r, r - jnp.where(inner, step - jax.lax.stop_gradient(step), 0.0), fn(r, *sg)
 
-    args = (area, k, tn, yd, cz)
-    lo = polish(lo_root, phi, args)
-    b_q = polish(b_qmin, lambda b, S, k, tn, yd, cz: q_of(b, S, k, tn) - q_min, args)
     # a bisection that ends at its cap found no root below it: the bound is the cap itself
-    hi = jnp.where(b_qmin < b_cap, jnp.minimum(hi, b_q), hi)
-    lo = jnp.where(lo_root < b_cap, lo, hi)
-    possible = (phi(lo_root, *sg) <= 1e-9) & (lo <= hi)
+    r_min, b_min, _ = root(q_min)
+    hi = jnp.where(r_min < b_cap, jnp.minimum(hi, b_min), hi)
+    r_max, b_max, f_max = root(q_max)
+    lo = jnp.where(r_max < b_cap, b_max, hi)
+    possible = (f_max <= 1e-9) & (lo <= hi)
     return lo, hi, possible
+
+
+def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):
+    """The fair waterline's QPs (scaled ordinates) for station half-breadth bounds
+    ``lo ≤ b ≤ hi`` (``hi`` may be inf): without the one-maximum rows (zero rows, which the
+    solver drops), then with them for every candidate widest point of `_WIDEST`, stacked
+    for one vmapped solve. Returns ``(qps, scale)``."""
+    n = options.curve_ctrl
+    knots, _, _, _, gram = _static(n)
+    A, b, scale = _waterline_equalities(p, options)
+    A, b = unit_rows(A, b)
+    H = jnp.asarray(gram / np.max(np.abs(gram)))
+    tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
+    rows_st = _rows(knots, _station_xi(options))
+    finite_lo, finite_hi = jnp.isfinite(lo), jnp.isfinite(hi)
+    base_G = jnp.concatenate([-_rows(knots, tp), -rows_st * finite_lo[:, None], rows_st * finite_hi[:, None]])
+    base_h = jnp.concatenate([jnp.zeros(tp.shape), jnp.where(finite_lo, -lo, 0.0) / scale,
+                              jnp.where(finite_hi, hi, 0.0) / scale])
+    split_rows = jnp.stack([jnp.zeros((2 * _SIDE, n))]
+                           + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
+    G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(split_rows)
+    h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
+    G, h = jax.vmap(lambda g: unit_rows(g, h))(G)
+    return (H, A, b, G, h), scale
+
+
+def _widest(c, knots):
+    """x/LWL of the largest ordinate of an explicit curve (on `_realistic_shape`'s grid)."""
+    tt = np.linspace(0.0, 1.0, 8 * _SIDE + 1)
+    return jnp.asarray(tt)[jnp.argmax(_rows(knots, tt) @ jax.lax.stop_gradient(c))]
+
+
+def _best_waterline(cs, oks, energies, knots):
+    """The fairest ship-shaped waterline of a `_waterline_qps` batch's solutions: the
+    lowest-energy one that is verified optimal and has one widest point (`_realistic_shape`
+    about its own largest ordinate: a candidate's widest point may lie a little off its
+    split, between the sampled rows). Returns ``(c, ok, realistic)``, ``c`` scaled."""
+    shaped = jax.vmap(lambda c: _realistic_shape(c, knots, _widest(c, knots)))(cs)
+    good = oks & shaped
+    best = jnp.argmin(jnp.where(good, energies, jnp.inf))
+    return cs[best], oks[best], good[best]
+
+
+def _solve_waterline_qps(p, lo, hi, options):
+    (H, A, b, G, h), scale = _waterline_qps(p, lo, hi, options)
+    cs, oks, energies = jax.vmap(lambda g, hh: solve_qp(QP(H, A, b, g, hh)))(G, h)
+    return _best_waterline(cs, oks, energies, _static(options.curve_ctrl)[0]), scale
 
 
 def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
     """Half-breadth ordinates of the fair waterline, kept inside `station_breadth_bounds` for
     the SAC's ``area`` at the interior stations; returns ``(c, ok, realistic, possible)``."""
-    n = options.curve_ctrl
-    knots, _, _, _, gram = _static(n)
-    A, b, scale = _waterline_equalities(p, options)
-    A, b = _unit(A, b)
-    H = jnp.asarray(gram / np.max(np.abs(gram)))
-    tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
-    xi = _station_xi(options)
     lo, hi, possible = station_breadth_bounds(p, area, options)
-    rows_st = _rows(knots, xi)
-    finite_hi = jnp.isfinite(hi)
-    base_G = jnp.concatenate([-_rows(knots, tp), -rows_st, rows_st * finite_hi[:, None]])
-    base_h = jnp.concatenate([jnp.zeros(tp.shape), -lo / scale, jnp.where(finite_hi, hi, 0.0) / scale])
-
-    def with_split(rows):
-        G = jnp.concatenate([base_G, rows])
-        h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
-        return _QP(H, A, b, *_unit(G, h))
-
-    # one batch of QPs: without the one-maximum rows (zero rows, which the solver drops),
-    # then with them for every candidate widest point
-    split_rows = jnp.stack([jnp.zeros((2 * _SIDE, n))]
-                           + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
-    cs, oks, energies = jax.vmap(lambda rows: solve_qp(with_split(rows)))(split_rows)
-    free = (cs[0], oks[0])
-    cs, oks, energies = cs[1:], oks[1:], energies[1:]
-    tt = np.linspace(0.0, 1.0, 8 * _SIDE + 1)
-    t_free = jnp.asarray(tt)[jnp.argmax(_rows(knots, tt) @ jax.lax.stop_gradient(free[0]))]
-    free_shape = _realistic_shape(free[0], knots, t_free)
-
-    splits = jnp.asarray(_WIDEST)
-    best = jnp.argmin(jnp.where(oks, energies, jnp.inf))
-    use_free = free[1] & free_shape
-    c = jnp.where(use_free, free[0], cs[best])
-    ok = jnp.where(use_free, True, oks[best])
-    t_split = jnp.where(use_free, t_free, splits[best])
-    realistic = ok & _realistic_shape(c, knots, t_split)
+    (c, ok, realistic), scale = _solve_waterline_qps(p, lo, hi, options)
     c = _exact_ends(c * scale, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
     return c, ok, realistic, possible
 
@@ -394,12 +267,12 @@ def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
     ``(c, ok, realistic)``."""
     knots, _, _, _, gram = _static(options.curve_ctrl)
     A, b, scale = _sac_equalities(p, options)
-    A, b = _unit(A, b)
+    A, b = unit_rows(A, b)
     tau = p.x_max / p.lwl
     H = jnp.asarray(gram / np.max(np.abs(gram)))
     G = _shape_rows(knots, tau)
     h = jnp.zeros(G.shape[0])
-    c, ok, _ = solve_qp(_QP(H, A, b, *_unit(G, h)))
+    c, ok, _ = solve_qp(QP(H, A, b, *unit_rows(G, h)))
     realistic = ok & _realistic_shape(c, knots, tau)
     return _exact_ends(c * scale, p.sac_area_aft, p.sac_area_fore), ok, realistic
 
@@ -475,8 +348,8 @@ def explain_waterline(p: HullParameters, area, options: DesignOptions) -> str:
     if bad.size:
         where = ", ".join(f"x={xi[i] * L:.4g} m (S={float(area[i]):.4g} m^2)" for i in bad[:6])
         return ("no waterline half-breadth makes these stations buildable (q in options.station_q="
-                f"{options.station_q}, T_n > k*b, the above-water tangents meeting): {where}; change "
-                "the SAC (displacement, lcb, x_max), draught, centreline, deadrise_angle or the deckline")
+                f"{options.station_q}, T_n > k*b): {where}; change "
+                "the SAC (displacement, lcb, x_max), draught, centreline or deadrise_angle")
     knots, _, integral, _, _ = _static(options.curve_ctrl)
     A, b, scale = (np.asarray(v) for v in _waterline_equalities(p, options))
     scale = float(scale)

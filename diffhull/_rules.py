@@ -165,9 +165,6 @@ STATION_RULES = {
         "area/breadth/draught"),
     2: ("draught, centreline, deadrise_angle",
         "needs T_n > k*B/2 (the dead-rise line must stay below the waterline)"),
-    3: ("deck_angle, deckline_halfbreadth, deckline_height",
-        "the above-water tangents (at the waterline and deck_angle at the deck) do not "
-        "meet between C1 and C2"),
     4: ("deckline_height, draught", "the deck (deckline_height) must be above the waterline (draught)"),
     5: ("sac_area, wl_halfbreadth", "a station with zero waterline breadth must have zero area"),
     6: ("(all)", "station points are not finite"),

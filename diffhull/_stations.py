@@ -1,4 +1,5 @@
-"""Analytic stations (Sec. 3.3): Jorde's curve under water, a quadratic Bézier above."""
+"""Analytic stations (Sec. 3.3): Jorde's curve under water, a quadratic Bézier above (a cubic
+where the waterline and deck tangents do not meet between them)."""
 
 from __future__ import annotations
 
@@ -35,7 +36,11 @@ class Stations(eqx.Module):
     deck: Float[Array, "n_st 2"]
     """Deck point C2 as (y, z)."""
     bezier_mid: Float[Array, "n_st 2"]
-    """Middle control point of the above-water quadratic Bézier."""
+    """Middle control point of the above-water quadratic Bézier (where not `cubic_above`)."""
+    cubic_above: Bool[Array, " n_st"]
+    """True where the waterline tangent and the deck tangent do not meet between C1 and C2:
+    the curve above water is then the cubic Bézier C1, C1 + (ℓ/3)·d₁, C2 − (ℓ/3)·d₂, C2
+    (ℓ = |C2 − C1|, d₁ and d₂ the unit tangents), G1 at both ends."""
     points: Float[Array, "n_st n_pts 2"]
     """Samples (y, z): ``n_samples_under`` on Eq. (17) from the keel, then ``n_samples_above``
     on the Bézier from C1 (waterline) to C2 (deck)."""
@@ -49,8 +54,7 @@ class Stations(eqx.Module):
     feasible: Bool[Array, " n_st"]
     problem: Array
     """Per station: 0 feasible, 1 q ≤ 0 or 4S ≤ k·B² or 4·T_n·B − 4S − k·B² ≤ 0,
-    2 T_n ≤ k·B/2, 3 tangents above water do not meet between C1 and C2,
-    4 deck not above the waterline, 5 area without breadth, 6 not finite."""
+    2 T_n ≤ k·B/2, 4 deck not above the waterline, 5 area without breadth, 6 not finite."""
 
 
 def station_geometry(p: HullParameters, xi):
@@ -162,6 +166,16 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
     above = (
         (1 - tau) ** 2 * c1[:, None] + 2 * tau * (1 - tau) * mid[:, None] + tau**2 * c2[:, None]
     )
+    # where the tangents do not meet between C1 and C2 (a steep waterline tangent under a
+    # wide deck), no quadratic joins them: a cubic with handles of a third of the chord
+    cubic = ~collinear & ~meet
+    third = jnp.linalg.norm(chord, axis=-1)[:, None] / 3
+    p1, p2 = c1 + third * d1, c2 - third * d2
+    above_cubic = (
+        (1 - tau) ** 3 * c1[:, None] + 3 * tau * (1 - tau) ** 2 * p1[:, None]
+        + 3 * tau**2 * (1 - tau) * p2[:, None] + tau**3 * c2[:, None]
+    )
+    above = jnp.where(cubic[:, None, None], above_cubic, above)
     under = jnp.stack([y_under, z_under], -1)
     points = jnp.concatenate([under, above], axis=1)
 
@@ -185,9 +199,8 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
             ~degenerate & ~q_ok,
             ~degenerate & ~head_ok,
             zd <= p.draught,
-            ~collinear & ~meet,
         ],
-        [6, 5, 1, 2, 4, 3],
+        [6, 5, 1, 2, 4],
         0,
     )
     return Stations(
@@ -201,6 +214,7 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
         q=q,
         deck=c2,
         bezier_mid=mid,
+        cubic_above=cubic,
         points=points,
         tangent_keel=tangent_keel,
         tangent_deck=tangent_deck,

@@ -12,7 +12,7 @@ from scipy.interpolate import BSpline
 from scipy.optimize import LinearConstraint, minimize, nnls
 
 import diffhull as dh
-from diffhull import _fair
+from diffhull import _fair, _qp
 from diffhull._sac import solve_sac
 from diffhull._waterline import solve_waterline
 
@@ -109,7 +109,7 @@ def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
     H, A, b, G, h, start = _random_qp(rng)
 
     def solve(b, h):
-        c, ok, _ = _fair.solve_qp(_fair._QP(jnp.asarray(H), jnp.asarray(A), b, jnp.asarray(G), h))
+        c, ok, _ = _qp.solve_qp(_qp.QP(jnp.asarray(H), jnp.asarray(A), b, jnp.asarray(G), h))
         return c, ok
 
     c, ok = jax.jit(solve)(jnp.asarray(b), jnp.asarray(h))

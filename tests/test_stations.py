@@ -67,6 +67,41 @@ def test_above_water_bezier_is_tangent_continuous_and_meets_deck_angle(preset_hu
         np.testing.assert_allclose(end, [np.cos(delta), np.sin(delta)], atol=1e-10)
 
 
+def test_tangents_that_do_not_meet_give_a_g1_cubic_above_water():
+    """A steep deck angle over a wide deck: the waterline tangent and the deck tangent do not
+    meet between C1 and C2, so no quadratic joins them; the station is the cubic Bézier
+    C1, C1 + (ℓ/3)·d₁, C2 − (ℓ/3)·d₂, C2 (G1 at both ends) and the design is a hull."""
+    import dataclasses
+
+    p = dh.presets.patrol_boat()
+    deck = p.deckline_halfbreadth
+    p = dataclasses.replace(p, deck_angle=dh.Profile([0.0], [75.0]),
+                            deckline_halfbreadth=dh.Profile(np.asarray(deck.x), 1.3 * np.asarray(deck.value)))
+    h = dh.design(p, throw=False)
+    assert int(h.status) in (dh.STATUS.successful, dh.STATUS.fit_tolerance)
+    st = h.stations
+    cubic = np.nonzero(np.asarray(st.cubic_above))[0]
+    assert cubic.size >= 10 and bool(np.all(np.asarray(st.feasible)))
+    nu, T = dh.DesignOptions().n_samples_under, float(p.draught)
+    tau = np.linspace(0.0, 1.0, dh.DesignOptions().n_samples_above)[:, None]
+    for i in cubic:
+        k, pp, q, b = float(st.k[i]), float(st.p[i]), float(st.q[i]), float(st.halfbreadth[i])
+        slope = k + pp * q * b ** (q - 1)  # dz/dy of Eq. (17) at the waterline
+        d1 = np.array([1.0, slope]) / np.hypot(1.0, slope)
+        delta = np.radians(float(p.deck_angle(st.x[i] / p.lwl)))
+        d2 = np.array([np.cos(delta), np.sin(delta)])
+        c1, c2 = np.array([b, T]), np.asarray(st.deck[i])
+        # the quadratic's middle point would lie behind C1 or beyond C2 along the tangents
+        sa, ra = np.linalg.solve(np.stack([d1, d2], 1), c2 - c1)
+        assert not (sa > 0 and ra >= 0)
+        third = np.linalg.norm(c2 - c1) / 3
+        p1, p2 = c1 + third * d1, c2 - third * d2
+        bez = ((1 - tau) ** 3 * c1 + 3 * tau * (1 - tau) ** 2 * p1 + 3 * tau**2 * (1 - tau) * p2
+               + tau**3 * c2)
+        np.testing.assert_allclose(np.asarray(st.points[i, nu:]), bez, atol=1e-10)
+        np.testing.assert_allclose(np.asarray(st.tangent_deck[i]), d2, atol=1e-12)
+
+
 def test_closed_ends_are_stems(sailing_hull):
     st = sailing_hull.stations
     assert bool(st.degenerate[0]) and bool(st.degenerate[-1])

@@ -2,9 +2,9 @@
 
 The same formulation: explicit cubic B-splines y(x) on uniform clamped knots with the
 x control points at the Greville abscissae, ordinates minimising ∫y''² under the Table 1
-equalities, with y ≥ 0 and one maximum (at XMAX for the SAC; for the waterline the
-unconstrained optimum if it has one maximum, else the best of the same grid of widest
-points) sampled at the same points, and the waterline inside the same per-station
+equalities, with y ≥ 0 and one maximum (at XMAX for the SAC; for the waterline the fairest of the
+unconstrained optimum and the same grid of widest points that has one maximum) sampled at
+the same points, and the waterline inside the same per-station
 half-breadth bounds. Its own solver: SciPy's SLSQP, then an active-set refinement on the
 KKT system (NumPy least squares) until the multipliers are ≥ 0 and every constraint holds.
 The station bounds are found by `scipy.optimize.brentq`.
@@ -20,7 +20,7 @@ from .bspline import clamped_uniform_knots
 
 SAMPLES, SIDE = 48, 40
 WIDEST = np.linspace(0.15, 0.85, 15)
-HEAD_MARGIN = MEET_MARGIN = 0.02
+HEAD_MARGIN = 0.02
 
 
 def _basis(knots, t, deriv=0):
@@ -112,40 +112,32 @@ def fair_sac(p, n) -> np.ndarray:
 
 
 def breadth_bounds(p, area, xi, q_range, profile):
-    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b, the
-    above-water tangents meeting (with the margins of the formulation)."""
+    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range`` and T_n > k·b (with
+    the formulation's margin)."""
     k = np.tan(np.radians(profile("deadrise_angle", xi)))
     tn = p.draught - profile("centreline", xi)
-    yd, zd = profile("deckline_halfbreadth", xi), profile("deckline_height", xi)
-    delta = np.radians(profile("deck_angle", xi))
-    cz = zd - p.draught
     q_min, q_max = q_range
     lo, hi, ok = [], [], []
     for i in range(xi.size):
-        S, kk, t, y, c = area[i], k[i], tn[i], yd[i], cz[i]
+        S, kk, t = area[i], k[i], tn[i]
 
         def q(bb):
             den = 2 * t * bb - S - kk * bb**2
             return (S - kk * bb**2) / den if den > 0 else np.inf
 
-        def phi(bb):
-            m1 = kk + q(bb) * (t - kk * bb) / bb
-            return max(q(bb) / q_max - 1, m1 * max(y - bb, 0.0) / ((1 - MEET_MARGIN) * c) - 1)
-
         top = (1 - HEAD_MARGIN) * t / kk if kk > 0 else np.inf
-        top = min(top, y - c / np.tan(delta[i]) - MEET_MARGIN * c)
         cap = min(top, 1e3 * max(p.lwl, 1.0))
         if q(cap) - q_min < 0:
             top = min(top, scipy.optimize.brentq(lambda bb: q(bb) - q_min, 1e-9, cap, xtol=1e-15, rtol=1e-15))
-        if phi(cap) > 0:
+        if q(cap) > q_max:
             lo.append(top)
             hi.append(top)
             ok.append(False)
             continue
-        # q is defined above the smaller root b0 of 2·T_n·b − S − k·b² (phi is +inf below)
+        # q is defined above the smaller root b0 of 2·T_n·b − S − k·b² (+inf below)
         b0 = S / (2 * t) if kk == 0 else (t - np.sqrt(max(t * t - kk * S, 0.0))) / kk
         a = b0 * (1 + 1e-12) + 1e-15
-        root = a if phi(a) <= 0 else scipy.optimize.brentq(phi, a, cap, xtol=1e-15, rtol=1e-15)
+        root = a if q(a) <= q_max else scipy.optimize.brentq(lambda bb: q(bb) - q_max, a, cap, xtol=1e-15, rtol=1e-15)
         lo.append(root)
         hi.append(top)
         ok.append(root <= top)
@@ -177,18 +169,20 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
     G0 = np.concatenate([-_basis(knots, tp), -rows, rows[fin]])
     h0 = np.concatenate([np.zeros(tp.size), -lo / scale, hi[fin] / scale])
     G0, h0 = _unit(G0, h0)
-    c, ok = _qp(gram, A, b, G0, h0)
     tt = np.linspace(0, 1, 8 * SIDE + 1)
-    if not (ok and _one_maximum(c, knots, tt[np.argmax(_basis(knots, tt) @ c)])):
-        best = None
-        for ts in WIDEST:
+    best = None
+    for ts in [None, *WIDEST]:
+        G, h = G0, h0
+        if ts is not None:
             G = np.concatenate([G0, _unit(_shape_rows(knots, ts)[SAMPLES + 1:], np.zeros(2 * SIDE))[0]])
             h = np.concatenate([h0, np.zeros(2 * SIDE)])
-            ci, oki = _qp(gram, A, b, G, h)
-            if oki and (best is None or ci @ gram @ ci < best[0]):
+        ci, oki = _qp(gram, A, b, G, h)
+        # one widest point about the candidate's own largest ordinate
+        if oki and _one_maximum(ci, knots, tt[np.argmax(_basis(knots, tt) @ ci)]):
+            if best is None or ci @ gram @ ci < best[0]:
                 best = (ci @ gram @ ci, ci)
-        ok = best is not None
-        c = best[1] if ok else c
+    ok = best is not None
+    c = best[1] if ok else ci
     c = c * scale
     c[0], c[-1] = p.wl_halfbreadth_aft, p.wl_halfbreadth_fore
     return np.stack([L * greville, c], -1), ok and bool(np.all(possible))

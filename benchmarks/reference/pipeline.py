@@ -401,6 +401,13 @@ def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_
     mid = np.where(collinear[:, None], c2, c1 + np.where(meet, sa, 0.0)[:, None] * d1)
     tau = np.linspace(0.0, 1.0, na)[None, :, None]
     above = (1 - tau) ** 2 * c1[:, None] + 2 * tau * (1 - tau) * mid[:, None] + tau**2 * c2[:, None]
+    # tangents that do not meet between C1 and C2: the cubic with handles |C2 - C1|/3
+    cubic = ~collinear & ~meet
+    hl = np.linalg.norm(chord, axis=-1)[:, None] / 3
+    p1, p2 = c1 + hl * d1, c2 - hl * d2
+    bez3 = ((1 - tau) ** 3 * c1[:, None] + 3 * tau * (1 - tau) ** 2 * p1[:, None]
+            + 3 * tau**2 * (1 - tau) * p2[:, None] + tau**3 * c2[:, None])
+    above = np.where(cubic[:, None, None], bez3, above)
     points = np.concatenate([np.stack([y_under, z_under], -1), above], axis=1)
 
     beta = np.arctan(k)
@@ -414,8 +421,8 @@ def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_
     finite = np.all(np.isfinite(points), axis=(1, 2))
     problem = np.select(
         [~finite, degenerate & (area > 1e-9 * scale**2), ~degenerate & ~q_ok,
-         ~degenerate & ~head_ok, zd <= p.draught, ~collinear & ~meet],
-        [6, 5, 1, 2, 4, 3], 0,
+         ~degenerate & ~head_ok, zd <= p.draught],
+        [6, 5, 1, 2, 4], 0,
     )
     return {
         "x": x, "area": area, "halfbreadth": b, "keel_z": zk, "local_draught": tn, "k": k,

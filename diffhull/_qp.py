@@ -1,0 +1,200 @@
+"""Small dense convex QPs, ``min ½cᵀHc`` s.t. ``A c = b``, ``G c ≤ h``, in plain JAX.
+
+The fair curves (`diffhull._fair`) solve batches of them under `jax.vmap`. Their dense
+linear algebra (Householder QR, Gaussian elimination with partial pivoting) is written
+here with `jax.lax` loops rather than called from LAPACK: jaxlib 0.10.2's batched LAPACK
+kernels on XLA:CPU fan out on the intra-op thread pool that runs them, and two at once
+deadlock a small pool (both threads seen waiting in ``lapack_dtrsm_ffi``).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float
+
+TOL = 1e-9  # feasibility and dual sign of the polished solution, relative
+IP_STEPS = 40  # interior-point steps
+
+
+class QP:
+    """``min ½ cᵀHc`` s.t. ``A c = b``, ``G c ≤ h`` (static sizes, arrays traced)."""
+
+    def __init__(self, H, A, b, G, h):
+        self.H, self.A, self.b, self.G, self.h = H, A, b, G, h
+
+
+def unit_rows(rows, rhs):
+    """Rows scaled to unit largest entry (the QP's conditioning), with their right sides."""
+    s = jnp.max(jnp.abs(rows), axis=-1)
+    s = jnp.where(s > 0, s, 1.0)
+    return rows / s[..., None], rhs / s
+
+
+def lu_solve(M: Float[Array, "m m"], rhs: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+    """``M⁻¹ rhs`` by Gaussian elimination with partial pivoting (Golub & Van Loan,
+    Alg. 3.4.1) and back substitution; a singular ``M`` gives non-finite entries."""
+    m = M.shape[0]
+    idx = jnp.arange(m)
+
+    def eliminate(k, carry):
+        M, r = carry
+        piv = jnp.argmax(jnp.where(idx >= k, jnp.abs(M[:, k]), -1.0))
+        perm = jnp.where(idx == k, piv, jnp.where(idx == piv, k, idx))
+        M, r = M[perm], r[perm]
+        f = jnp.where(idx > k, M[:, k] / M[k, k], 0.0)
+        M = M - f[:, None] * M[k]
+        r = r - f.reshape((m,) + (1,) * (r.ndim - 1)) * r[k]
+        return M, r
+
+    U, y = jax.lax.fori_loop(0, m, eliminate, (M, rhs))
+
+    def substitute(i, x):
+        k = m - 1 - i
+        return x.at[k].set((y[k] - U[k] @ x) / U[k, k])
+
+    return jax.lax.fori_loop(0, m, substitute, jnp.zeros_like(y))
+
+
+def householder_qr(M: Float[Array, "n k"]) -> tuple[Float[Array, "n n"], Float[Array, "k k"]]:
+    """Complete QR of a tall ``M`` (n ≥ k) by Householder reflections (Golub & Van Loan,
+    Alg. 5.2.1): ``M = Q[:, :k] R``, ``Q[:, k:]`` an orthonormal basis of the null space of
+    ``Mᵀ``. Returns ``(Q, R)``."""
+    n, k = M.shape
+    idx = jnp.arange(n)
+
+    def reflect(j, carry):
+        Q, R = carry
+        x = jnp.where(idx >= j, R[:, j], 0.0)
+        alpha = -jnp.where(x[j] >= 0, 1.0, -1.0) * jnp.linalg.norm(x)
+        v = x - alpha * (idx == j)
+        vv = v @ v
+        v = jnp.where(vv > 0, v / jnp.sqrt(jnp.where(vv > 0, vv, 1.0)), 0.0)
+        R = R - 2.0 * jnp.outer(v, v @ R)
+        Q = Q - 2.0 * jnp.outer(Q @ v, v)
+        return Q, R
+
+    Q, R = jax.lax.fori_loop(0, k, reflect, (jnp.eye(n, dtype=M.dtype), M))
+    return Q, jnp.triu(R[:k])
+
+
+def _independent(basis_eq, G, score, active):
+    """Active inequality rows, most active first, kept only while they are linearly
+    independent of the equalities (orthonormal columns ``basis_eq``) and the rows kept
+    before (Gram–Schmidt); at most n − (number of equalities) rows."""
+    n, ne = basis_eq.shape
+    basis0 = jnp.zeros((n, n)).at[:, :ne].set(basis_eq)
+    order = jnp.argsort(-score)
+
+    def body(i, carry):
+        vecs, count, keep = carry
+        j = order[i]
+        g = G[j]
+        r = g - vecs @ (vecs.T @ g)
+        nr = jnp.linalg.norm(r)
+        ok = active[j] & (nr > 1e-7 * jnp.linalg.norm(g)) & (count < n)
+        slot = jnp.minimum(count, n - 1)
+        col = jnp.where(ok, r / jnp.where(ok, nr, 1.0), vecs[:, slot])
+        vecs = jax.lax.dynamic_update_slice(vecs, col[:, None], (0, slot))
+        return vecs, count + ok.astype(count.dtype), keep.at[j].set(ok)
+
+    init = (basis0, jnp.asarray(ne), jnp.zeros(G.shape[0], bool))
+    return jax.lax.fori_loop(0, G.shape[0], body, init)[2]
+
+
+def _kkt(H, A, b, G, h, keep):
+    """Solve the KKT system of the equalities and the kept inequalities (as equalities).
+    The kept rows (at most n − ne, `_independent`) are gathered into n − ne slots, unused
+    slots a unit diagonal, so the symmetric system has 2n rows whatever G's size; it is
+    solved by `lu_solve` inside `jax.lax.custom_linear_solve`, so its derivatives are
+    implicit (one more solve), not through the elimination. Returns ``(c, multipliers)``,
+    the multipliers per row of G (0 where not kept)."""
+    n, ne = H.shape[0], A.shape[0]
+    slots = n - ne
+    (idx,) = jnp.nonzero(keep, size=slots, fill_value=0)
+    used = jnp.arange(slots) < jnp.sum(keep)
+    Gk = G[idx] * used[:, None]
+    K = jnp.block([
+        [H, A.T, Gk.T],
+        [A, jnp.zeros((ne, ne + slots))],
+        [Gk, jnp.zeros((slots, ne)), jnp.diag(jnp.where(used, 0.0, 1.0))],
+    ])
+    rhs = jnp.concatenate([jnp.zeros(n), b, jnp.where(used, h[idx], 0.0)])
+    K_held = jax.lax.stop_gradient(K)
+    sol = jax.lax.custom_linear_solve(lambda x: K @ x, rhs, lambda _, r: lu_solve(K_held, r), symmetric=True)
+    lam = jnp.zeros(G.shape[0]).at[idx].add(jnp.where(used, sol[n + ne :], 0.0))
+    return sol[:n], lam
+
+
+def _interior_point(Q, q, G, h):
+    """Mehrotra predictor–corrector primal–dual interior point for the strictly convex
+    ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), `IP_STEPS` steps
+    (a lane stops moving once converged). Returns ``(s, z)``, the slacks and multipliers
+    of the inequalities, from which `solve_qp` takes the active set."""
+    m = G.shape[0]
+    u0 = lu_solve(Q, -q)
+    s0 = h - G @ u0
+    s0 = jnp.where(jnp.min(s0) > 0, s0, s0 + 1.0 - jnp.min(s0))
+    z0 = jnp.ones(m)
+
+    def residuals(u, s, z):
+        return Q @ u + q + G.T @ z, G @ u + s - h
+
+    def direction(u, s, z, rd, rp, rc):
+        w = z / s
+        lhs = Q + G.T @ (w[:, None] * G)
+        du = lu_solve(lhs, -rd - G.T @ ((z * rp - rc) / s))
+        ds = -rp - G @ du
+        dz = (-rc - z * ds) / s
+        return du, ds, dz
+
+    def max_step(v, dv):
+        ratio = jnp.where(dv < 0, -v / jnp.where(dv < 0, dv, -1.0), jnp.inf)
+        return jnp.minimum(1.0, jnp.min(ratio))
+
+    def step(_, state):
+        u, s, z, done = state
+        rd, rp = residuals(u, s, z)
+        mu = s @ z / m
+        du, ds, dz = direction(u, s, z, rd, rp, s * z)
+        a = jnp.minimum(max_step(s, ds), max_step(z, dz))
+        mu_aff = (s + a * ds) @ (z + a * dz) / m
+        sigma = (mu_aff / mu) ** 3
+        du, ds, dz = direction(u, s, z, rd, rp, s * z + ds * dz - sigma * mu)
+        a = 0.99 * jnp.minimum(max_step(s, ds), max_step(z, dz))
+        new = (u + a * du, s + a * ds, z + a * dz)
+        nrd, nrp = residuals(*new)
+        conv = (jnp.max(jnp.abs(nrd)) < 1e-12) & (jnp.max(jnp.abs(nrp)) < 1e-12) & (new[1] @ new[2] / m < 1e-13)
+        keep = done | ~jnp.all(jnp.isfinite(new[0]))
+        u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
+        return u, s, z, done | conv
+
+    _, s, z, _ = jax.lax.fori_loop(0, IP_STEPS, step, (u0, s0, z0, jnp.asarray(False)))
+    return s, z
+
+
+def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
+    """Solve ``qp``: `_interior_point` in the null space of the equalities (on
+    gradient-stopped data) finds the active set; the KKT system of the equalities and the
+    active inequalities is then solved exactly, and differentiably. Returns the solution,
+    whether it is verified optimal (feasible to `TOL`, multipliers ≥ 0), and ½cᵀHc."""
+    H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
+    ne = A.shape[0]
+    qa, ra = householder_qr(A.T)
+    Z = qa[:, ne:]
+    # c0 = Q₁ R⁻ᵀ b, the least-norm point of A c = b
+    c0 = qa[:, :ne] @ lu_solve(ra.T, b)
+    Gz, hz = G @ Z, h - G @ c0
+    # a row that the equalities already fix (e.g. y ≥ 0 where an end value is 0) is
+    # 0 ≤ ±rounding in the null space: drop it from the interior point
+    fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
+    s, z = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
+    z = jnp.where(fixed, 0.0, z)
+    keep = _independent(qa[:, :ne], G, z - s, z > s)
+    c, lam = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
+    c_s, lam_s = jax.lax.stop_gradient(c), jax.lax.stop_gradient(lam)
+    scale = jnp.maximum(1.0, jnp.max(jnp.abs(c_s)))
+    feasible = jnp.all(G @ c_s <= h + TOL * scale)
+    dual = jnp.all(jnp.where(keep, lam_s, 0.0) >= -TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam_s))))
+    ok = feasible & dual & jnp.all(jnp.isfinite(c_s))
+    return c, ok, 0.5 * c @ (qp.H @ c)
