@@ -10,7 +10,8 @@ conditions as linear inequalities sampled along x:
 - SAC (solved first): y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL).
 - Waterline: y ≥ 0; at every interior station, the half-breadth bounds of
   `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
-  ``options.station_q``, T_n > k·b with a 2 % margin); one widest point: the fairest of
+  ``options.station_q``, T_n > k·b and, where the waterline allows it, the above-water
+  tangents meeting; 2 % margins); one widest point: the fairest of
   the optimum without that condition and those with y' ≥ 0 before x_w and ≤ 0 after, x_w
   on a grid of candidates, that has one.
 
@@ -40,6 +41,7 @@ _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
 _SIDE = 40  # monotonicity samples on each side of the widest point
 _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
+_MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
 
 
 @functools.lru_cache(maxsize=16)
@@ -168,41 +170,56 @@ def _bisect_decreasing(phi, lo, hi, iterations: int = 60):
     return c
 
 
-def station_breadth_bounds(p: HullParameters, area, options: DesignOptions):
+def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet: bool = True):
     """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
-    ``options.station_q`` and T_n > k·b with a 2 % margin. Returns ``(lo, hi, possible)``:
+    ``options.station_q`` and T_n > k·b; with ``meet``, also the above-water tangents
+    meeting between C1 and C2, so that the station is a quadratic Bézier above water (the
+    waterline tangent's slope m₁ below the chord's; the deck tangent line crossing the
+    waterplane outboard of b); each with a 2 % margin. Returns ``(lo, hi, possible)``:
     ``possible`` is False where no breadth satisfies them all.
 
-    q(b) decreases with b, so q = q_max (``lo``) and q = q_min (``hi``) are one bisection
-    each. Derivatives: one Newton step from the gradient-stopped bisection root (the
-    implicit-function derivative) where the root is interior."""
-    _, tn, k, _, _, _ = station_geometry(p, jnp.asarray(_station_xi(options)))
+    q(b) and m₁(b)·(y_d − b) decrease with b, so ``lo`` and the q = q_min bound are one
+    bisection each. Derivatives: one Newton step from the gradient-stopped bisection root
+    (the implicit-function derivative) where the root is interior."""
+    _, tn, k, yd, zd, delta = station_geometry(p, jnp.asarray(_station_xi(options)))
     q_min, q_max = options.station_q
+    cz = zd - p.draught
 
     def q_of(b, S, k, tn):
         num, den = q_terms(S, b, k, tn)
         return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
 
+    def phi(b, S, k, tn, yd, cz):
+        q = q_of(b, S, k, tn)
+        if not meet:
+            return q / q_max - 1.0
+        m1 = k + q * (tn - k * b) / b
+        tangents = m1 * jnp.maximum(yd - b, 0.0) / ((1 - _MEET_MARGIN) * cz) - 1.0
+        return jnp.maximum(q / q_max - 1.0, tangents)
+
     hi = jnp.where(k > 0, (1 - _HEAD_MARGIN) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
-    sg = [jax.lax.stop_gradient(v) for v in (area, k, tn)]
+    if meet:
+        hi = jnp.minimum(hi, yd - cz * jnp.cos(delta) / jnp.sin(delta) - _MEET_MARGIN * cz)
+    sg = [jax.lax.stop_gradient(v) for v in (area, k, tn, yd, cz)]
     b_cap = jnp.minimum(jax.lax.stop_gradient(hi), 1e3 * jnp.maximum(jax.lax.stop_gradient(p.lwl), 1.0))
     b_floor = jnp.full_like(b_cap, 1e-9)
+    b_qmin = _bisect_decreasing(lambda b: q_of(b, *sg[:3]) - q_min, b_floor, b_cap)
+    lo_root = _bisect_decreasing(lambda b: phi(b, *sg), b_floor, b_cap)
 
-    def root(q_bound):
-        fn = lambda b, S, k, tn: q_of(b, S, k, tn) / q_bound - 1.0
-        r = _bisect_decreasing(lambda b: fn(b, *sg), b_floor, b_cap)
-        f, df = jax.jvp(lambda b: fn(b, area, k, tn), (r,), (jnp.ones_like(r),))
-        inner = jnp.isfinite(f) & (df != 0) & (r > b_floor) & (r < b_cap)
+    def polish(root, fn, args):
+        f, df = jax.jvp(lambda b: fn(b, *args), (root,), (jnp.ones_like(root),))
+        inner = jnp.isfinite(f) & (df != 0) & (root > b_floor) & (root < b_cap)
         step = jnp.where(inner, f / jnp.where(inner, df, 1.0), 0.0)
-        return r, r - jnp.where(inner, step - jax.lax.stop_gradient(step), 0.0), fn(r, *sg)
+        return root - jnp.where(inner, step - jax.lax.stop_gradient(step), 0.0)
 
+    args = (area, k, tn, yd, cz)
+    lo = polish(lo_root, phi, args)
+    b_q = polish(b_qmin, lambda b, S, k, tn, yd, cz: q_of(b, S, k, tn) - q_min, args)
     # a bisection that ends at its cap found no root below it: the bound is the cap itself
-    r_min, b_min, _ = root(q_min)
-    hi = jnp.where(r_min < b_cap, jnp.minimum(hi, b_min), hi)
-    r_max, b_max, f_max = root(q_max)
-    lo = jnp.where(r_max < b_cap, b_max, hi)
-    possible = (f_max <= 1e-9) & (lo <= hi)
+    hi = jnp.where(b_qmin < b_cap, jnp.minimum(hi, b_q), hi)
+    lo = jnp.where(lo_root < b_cap, lo, hi)
+    possible = (phi(lo_root, *sg) <= 1e-9) & (lo <= hi)
     return lo, hi, possible
 
 
@@ -255,11 +272,15 @@ def _solve_waterline_qps(p, lo, hi, options):
 
 def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
     """Half-breadth ordinates of the fair waterline, kept inside `station_breadth_bounds` for
-    the SAC's ``area`` at the interior stations; returns ``(c, ok, realistic, possible)``."""
-    lo, hi, possible = station_breadth_bounds(p, area, options)
-    (c, ok, realistic), scale = _solve_waterline_qps(p, lo, hi, options)
-    c = _exact_ends(c * scale, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
-    return c, ok, realistic, possible
+    the SAC's ``area`` at the interior stations: those with the above-water tangents meeting
+    (every station a quadratic Bézier above water) where that waterline exists, else those
+    without (some stations then cubic above water). Returns ``(c, ok, realistic, possible)``."""
+    bounds = [station_breadth_bounds(p, area, options, meet) for meet in (True, False)]
+    lo, hi, possible = (jnp.stack(v) for v in zip(*bounds))
+    (c, ok, realistic), scale = jax.vmap(lambda lo, hi: _solve_waterline_qps(p, lo, hi, options))(lo, hi)
+    pick = jnp.where(realistic[0] & jnp.all(possible[0]), 0, 1)
+    c = _exact_ends(c[pick] * scale[pick], p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
+    return c, ok[pick], realistic[pick], possible[pick]
 
 
 def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
@@ -342,7 +363,7 @@ def explain_waterline(p: HullParameters, area, options: DesignOptions) -> str:
     """Why no fair waterline exists (eager): stations with no buildable breadth, or the
     range of AWP that the station bounds and the other constraints allow."""
     xi = _station_xi(options)
-    lo, hi, possible = (np.asarray(v) for v in station_breadth_bounds(p, jnp.asarray(area), options))
+    lo, hi, possible = (np.asarray(v) for v in station_breadth_bounds(p, jnp.asarray(area), options, meet=False))
     L = float(p.lwl)
     bad = np.nonzero(~possible)[0]
     if bad.size:

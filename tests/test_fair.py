@@ -214,3 +214,22 @@ def test_fair_waterline_is_not_bound_by_the_paper_bezier_awp_rule():
     assert dh.parse_params(text)[1].curves == "fair"  # a parameter file with these angles reads
     with pytest.raises(dh.ParameterError, match="awp = 72.5"):
         dh.parse_params(dh.params_toml(q, dh.DesignOptions()))
+
+
+def test_fair_waterline_keeps_quadratic_stations_where_it_can():
+    """The fair waterline first keeps every station's above-water tangents meeting (a
+    quadratic Bézier, as on both presets); where no such waterline exists (a steep deck
+    angle over a wide deck), it drops that bound and those stations are cubic above water."""
+    for preset in ("patrol_boat", "sailing_ship"):
+        hull = dh.design(getattr(dh.presets, preset)(), FAIR, throw=False)
+        assert not bool(np.any(np.asarray(hull.stations.cubic_above)))
+    p = dh.presets.patrol_boat()
+    deck = p.deckline_halfbreadth
+    p = dataclasses.replace(p, deck_angle=dh.Profile([0.0], [75.0]),
+                            deckline_halfbreadth=dh.Profile(np.asarray(deck.x), 1.3 * np.asarray(deck.value)))
+    hull = dh.design(p, FAIR, throw=False)
+    assert int(hull.status) in (dh.STATUS.successful, dh.STATUS.fit_tolerance)
+    assert int(np.sum(np.asarray(hull.stations.cubic_above))) >= 5
+    assert np.max(np.abs(np.asarray(hull.waterline.residual))) < 1e-10
+    assert np.max(np.abs(np.asarray(hull.sac.residual))) < 1e-10
+    assert bool(np.all(np.asarray(hull.stations.feasible)))

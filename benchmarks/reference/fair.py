@@ -20,7 +20,7 @@ from .bspline import clamped_uniform_knots
 
 SAMPLES, SIDE = 48, 40
 WIDEST = np.linspace(0.15, 0.85, 15)
-HEAD_MARGIN = 0.02
+HEAD_MARGIN = MEET_MARGIN = 0.02
 
 
 def _basis(knots, t, deriv=0):
@@ -111,33 +111,44 @@ def fair_sac(p, n) -> np.ndarray:
     return np.stack([L * greville, c], -1), ok
 
 
-def breadth_bounds(p, area, xi, q_range, profile):
-    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range`` and T_n > k·b (with
-    the formulation's margin)."""
+def breadth_bounds(p, area, xi, q_range, profile, meet=True):
+    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b and, with
+    ``meet``, the above-water tangents meeting (with the margins of the formulation)."""
     k = np.tan(np.radians(profile("deadrise_angle", xi)))
     tn = p.draught - profile("centreline", xi)
+    yd, zd = profile("deckline_halfbreadth", xi), profile("deckline_height", xi)
+    delta = np.radians(profile("deck_angle", xi))
+    cz = zd - p.draught
     q_min, q_max = q_range
     lo, hi, ok = [], [], []
     for i in range(xi.size):
-        S, kk, t = area[i], k[i], tn[i]
+        S, kk, t, y, c = area[i], k[i], tn[i], yd[i], cz[i]
 
         def q(bb):
             den = 2 * t * bb - S - kk * bb**2
             return (S - kk * bb**2) / den if den > 0 else np.inf
 
+        def phi(bb):
+            if not meet:
+                return q(bb) / q_max - 1
+            m1 = kk + q(bb) * (t - kk * bb) / bb
+            return max(q(bb) / q_max - 1, m1 * max(y - bb, 0.0) / ((1 - MEET_MARGIN) * c) - 1)
+
         top = (1 - HEAD_MARGIN) * t / kk if kk > 0 else np.inf
+        if meet:
+            top = min(top, y - c / np.tan(delta[i]) - MEET_MARGIN * c)
         cap = min(top, 1e3 * max(p.lwl, 1.0))
         if q(cap) - q_min < 0:
             top = min(top, scipy.optimize.brentq(lambda bb: q(bb) - q_min, 1e-9, cap, xtol=1e-15, rtol=1e-15))
-        if q(cap) > q_max:
+        if phi(cap) > 0:
             lo.append(top)
             hi.append(top)
             ok.append(False)
             continue
-        # q is defined above the smaller root b0 of 2·T_n·b − S − k·b² (+inf below)
+        # q is defined above the smaller root b0 of 2·T_n·b − S − k·b² (phi is +inf below)
         b0 = S / (2 * t) if kk == 0 else (t - np.sqrt(max(t * t - kk * S, 0.0))) / kk
         a = b0 * (1 + 1e-12) + 1e-15
-        root = a if q(a) <= q_max else scipy.optimize.brentq(lambda bb: q(bb) - q_max, a, cap, xtol=1e-15, rtol=1e-15)
+        root = a if phi(a) <= 0 else scipy.optimize.brentq(phi, a, cap, xtol=1e-15, rtol=1e-15)
         lo.append(root)
         hi.append(top)
         ok.append(root <= top)
@@ -162,7 +173,19 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
                               np.tan(np.radians(p.wl_angle_aft)), -np.tan(np.radians(p.wl_angle_fore)),
                               0.5 * p.awp, 0.5 * p.awp * p.lcf, scale))
     xi = np.linspace(0, 1, n_stations)[1:-1]
-    lo, hi, possible = breadth_bounds(p, area, xi, q_range, profile)
+    # the station bounds with the above-water tangents meeting first, then without them
+    for meet in (True, False):
+        c, ok = _waterline_in_bounds(p, area, n, xi, q_range, profile, meet, knots, gram, A, b, scale)
+        if ok:
+            break
+    c = c * scale
+    c[0], c[-1] = p.wl_halfbreadth_aft, p.wl_halfbreadth_fore
+    return np.stack([L * greville, c], -1), ok
+
+
+def _waterline_in_bounds(p, area, n, xi, q_range, profile, meet, knots, gram, A, b, scale):
+    """Ordinates (scaled) of the fairest one-maximum waterline inside `breadth_bounds`."""
+    lo, hi, possible = breadth_bounds(p, area, xi, q_range, profile, meet)
     rows = _basis(knots, xi)
     fin = np.isfinite(hi)
     tp = np.linspace(0, 1, SAMPLES + 1)
@@ -182,7 +205,4 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
             if best is None or ci @ gram @ ci < best[0]:
                 best = (ci @ gram @ ci, ci)
     ok = best is not None
-    c = best[1] if ok else ci
-    c = c * scale
-    c[0], c[-1] = p.wl_halfbreadth_aft, p.wl_halfbreadth_fore
-    return np.stack([L * greville, c], -1), ok and bool(np.all(possible))
+    return (best[1] if ok else ci), ok and bool(np.all(possible))
