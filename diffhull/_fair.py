@@ -254,10 +254,10 @@ def _widest(c, knots):
 
 
 def _best_waterline(cs, oks, energies, knots):
-    """The fairest ship-shaped waterline of a `_waterline_qps` batch's solutions: the
-    lowest-energy one that is verified optimal and has one widest point (`_realistic_shape`
-    about its own largest ordinate: a candidate's widest point may lie a little off its
-    split, between the sampled rows). Returns ``(c, ok, realistic)``, ``c`` scaled."""
+    """The fairest ship-shaped waterline of a batch of QP solutions: the lowest-energy one
+    that is verified optimal and has one widest point (`_realistic_shape` about its own
+    largest ordinate: a candidate's widest point may lie a little off its split, between
+    the sampled rows). Returns ``(c, ok, realistic)``, ``c`` scaled."""
     shaped = jax.vmap(lambda c: _realistic_shape(c, knots, _widest(c, knots)))(cs)
     good = oks & shaped
     best = jnp.argmin(jnp.where(good, energies, jnp.inf))
@@ -265,22 +265,41 @@ def _best_waterline(cs, oks, energies, knots):
 
 
 def _solve_waterline_qps(p, lo, hi, options):
+    """`_best_waterline` of the `_waterline_qps` for bounds ``lo``, ``hi``: the QP without the
+    one-maximum rows first, the candidate widest points only where it has more than one
+    widest point (`jax.lax.cond`: under vmap both run). Returns ``((c, ok, realistic),
+    scale)``, ``c`` scaled."""
     (H, A, b, G, h), scale = _waterline_qps(p, lo, hi, options)
-    cs, oks, energies = jax.vmap(lambda g, hh: solve_qp(QP(H, A, b, g, hh)))(G, h)
-    return _best_waterline(cs, oks, energies, _static(options.curve_ctrl)[0]), scale
+    knots = _static(options.curve_ctrl)[0]
+
+    def solve(g, hh):
+        return solve_qp(QP(H, A, b, g, hh))
+
+    c0, ok0, _ = solve(G[0], h[0])
+    good0 = ok0 & _realistic_shape(c0, knots, _widest(c0, knots))
+
+    def candidates():
+        return _best_waterline(*jax.vmap(solve)(G[1:], h[1:]), knots)
+
+    return jax.lax.cond(good0, lambda: (c0, ok0, good0), candidates), scale
 
 
 def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
     """Half-breadth ordinates of the fair waterline, kept inside `station_breadth_bounds` for
     the SAC's ``area`` at the interior stations: those with the above-water tangents meeting
     (every station a quadratic Bézier above water) where that waterline exists, else those
-    without (some stations then cubic above water). Returns ``(c, ok, realistic, possible)``."""
-    bounds = [station_breadth_bounds(p, area, options, meet) for meet in (True, False)]
-    lo, hi, possible = (jnp.stack(v) for v in zip(*bounds))
-    (c, ok, realistic), scale = jax.vmap(lambda lo, hi: _solve_waterline_qps(p, lo, hi, options))(lo, hi)
-    pick = jnp.where(realistic[0] & jnp.all(possible[0]), 0, 1)
-    c = _exact_ends(c[pick] * scale[pick], p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
-    return c, ok[pick], realistic[pick], possible[pick]
+    without (some stations then cubic above water; `jax.lax.cond`, so under vmap both run).
+    Returns ``(c, ok, realistic, possible)``."""
+
+    def with_bounds(meet):
+        lo, hi, possible = station_breadth_bounds(p, area, options, meet)
+        (c, ok, realistic), scale = _solve_waterline_qps(p, lo, hi, options)
+        return c * scale, ok, realistic, possible
+
+    meeting = with_bounds(True)
+    c, ok, realistic, possible = jax.lax.cond(
+        meeting[2] & jnp.all(meeting[3]), lambda: meeting, lambda: with_bounds(False))
+    return _exact_ends(c, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore), ok, realistic, possible
 
 
 def fair_sac_ordinates(p: HullParameters, options: DesignOptions):

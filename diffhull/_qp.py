@@ -128,8 +128,8 @@ def _kkt(H, A, b, G, h, keep):
 
 def _interior_point(Q, q, G, h):
     """Mehrotra predictor–corrector primal–dual interior point for the strictly convex
-    ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), `IP_STEPS` steps
-    (a lane stops moving once converged). Returns ``(s, z)``, the slacks and multipliers
+    ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), until converged or
+    `IP_STEPS` steps (under vmap, until every lane has; a converged lane stops moving). Returns ``(s, z)``, the slacks and multipliers
     of the inequalities, from which `solve_qp` takes the active set."""
     m = G.shape[0]
     u0 = lu_solve(Q, -q)
@@ -152,8 +152,8 @@ def _interior_point(Q, q, G, h):
         ratio = jnp.where(dv < 0, -v / jnp.where(dv < 0, dv, -1.0), jnp.inf)
         return jnp.minimum(1.0, jnp.min(ratio))
 
-    def step(_, state):
-        u, s, z, done = state
+    def step(state):
+        i, u, s, z, done = state
         rd, rp = residuals(u, s, z)
         mu = s @ z / m
         du, ds, dz = direction(u, s, z, rd, rp, s * z)
@@ -167,9 +167,12 @@ def _interior_point(Q, q, G, h):
         conv = (jnp.max(jnp.abs(nrd)) < 1e-12) & (jnp.max(jnp.abs(nrp)) < 1e-12) & (new[1] @ new[2] / m < 1e-13)
         keep = done | ~jnp.all(jnp.isfinite(new[0]))
         u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
-        return u, s, z, done | conv
+        return i + 1, u, s, z, done | conv
 
-    _, s, z, _ = jax.lax.fori_loop(0, IP_STEPS, step, (u0, s0, z0, jnp.asarray(False)))
+    def running(state):
+        return (state[0] < IP_STEPS) & ~state[-1]
+
+    _, _, s, z, _ = jax.lax.while_loop(running, step, (0, u0, s0, z0, jnp.asarray(False)))
     return s, z
 
 
