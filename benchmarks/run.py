@@ -1,5 +1,5 @@
 """Benchmarks, side by side in one process: diffhull against the SciPy reference, vmap
-throughput and memory, gradient cost, resistance objectives, compile and cold-process
+throughput and memory, gradient cost, the paper's and the fair curves, resistance objectives, compile and cold-process
 time, cost growth.
 
     python benchmarks/run.py [--quick] [--json results.json] [--preset sailing_ship]
@@ -40,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import diffhull as dh  # noqa: E402
 
 FIELDS = ("displacement", "lcb", "vcb", "awp", "lcf", "bmt", "bml", "kmt", "kml", "wetted_area")
-SECTIONS = ("reference", "compile", "gradient", "resistance", "vmap", "cli", "growth")
+SECTIONS = ("reference", "compile", "gradient", "curves", "resistance", "vmap", "cli", "growth")
 
 
 def _times(fn, repeat):
@@ -121,6 +121,36 @@ def bench_compile_and_gradient(p, opts, repeat, out, do_gradient):
         "finite_differences_s": 2 * n_params * t_f,
         "finite_differences_over_jacrev": 2 * n_params * t_f / t_r,
     }
+
+
+def bench_curves(p, repeat):
+    """The SAC and waterline stage alone and a whole design, under ``curves="paper"`` (the
+    2 × 2 Newton solves from ten starts) and ``curves="fair"`` (the QPs), for one design and
+    per design of a vmapped batch of 100."""
+    from diffhull._sac import solve_sac
+    from diffhull._waterline import solve_waterline
+
+    batch = _batch(p, 100)
+    out = {}
+    for curves in ("paper", "fair"):
+        o = dh.DesignOptions(curves=curves)
+
+        def stage(q, o=o):
+            sac = solve_sac(q, o)
+            return sac.control_points, solve_waterline(q, o, sac=sac).control_points
+
+        one = jax.jit(stage).lower(p).compile()
+        many = jax.jit(jax.vmap(stage)).lower(batch).compile()
+        design = jax.jit(lambda q, o=o: dh.design(q, o, throw=False).surface.control_points).lower(p).compile()
+        out[curves] = {"curves_s": _median(lambda: one(p), repeat),
+                       "curves_vmap100_per_design_s": _median(lambda: many(batch), repeat) / 100,
+                       "design_s": _median(lambda: design(p), repeat)}
+        r = out[curves]
+        print(f"  {curves}: SAC + waterline {1e3 * r['curves_s']:.2f} ms ({1e3 * r['curves_vmap100_per_design_s']:.2f} "
+              f"ms per design in a vmap of 100), whole design {1e3 * r['design_s']:.1f} ms", flush=True)
+    for key in ("curves_s", "curves_vmap100_per_design_s", "design_s"):
+        out[f"fair_over_paper_{key}"] = out["fair"][key] / out["paper"][key]
+    return out
 
 
 def bench_resistance(p, opts, repeat):
@@ -256,6 +286,9 @@ def main() -> None:
     if "compile" not in skip or "gradient" not in skip:
         print("compile and gradient ...", flush=True)
         bench_compile_and_gradient(p, opts, repeat, out, "gradient" not in skip)
+    if "curves" not in skip:
+        print("curves ...", flush=True)
+        out["curves"] = bench_curves(p, repeat)
     if "resistance" not in skip:
         print("resistance ...", flush=True)
         out["resistance"] = bench_resistance(p, opts, repeat)
