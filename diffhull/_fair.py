@@ -11,15 +11,15 @@ conditions as linear inequalities sampled along x:
 - Waterline: y ≥ 0; at every interior station, the half-breadth bounds of
   `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
   ``options.station_q``, T_n > k·b and, where the waterline allows it, the above-water
-  tangents meeting; 2 % margins); one widest point: the fairest of
-  the optimum without that condition and those with y' ≥ 0 before x_w and ≤ 0 after, x_w
-  on a grid of candidates, that has one.
+  tangents meeting; 2 % margins); one widest point: the fairest of the optimum without
+  that condition and those with y' ≥ 0 before x_w and ≤ 0 after (x_w on a grid of
+  candidates) that has one.
 
 Each problem is a small convex QP (`diffhull._qp`). A Mehrotra primal–dual interior point
-in the null space of the equalities finds its active set; the KKT system of the equalities and the active
-inequalities is then solved exactly, so the equalities hold to rounding and derivatives
-(forward and reverse) are those of that linear solve: exact wherever the active set does
-not change.
+in the null space of the equalities finds its active set; the KKT system of the equalities
+and the active inequalities is then solved exactly, so the equalities hold to rounding and
+derivatives (forward and reverse) are those of that linear solve: exact wherever the
+active set does not change.
 """
 
 from __future__ import annotations
@@ -225,9 +225,9 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
 
 def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):
     """The fair waterline's QPs (scaled ordinates) for station half-breadth bounds
-    ``lo ≤ b ≤ hi`` (``hi`` may be inf): without the one-maximum rows (zero rows, which the
-    solver drops), then with them for every candidate widest point of `_WIDEST`, stacked
-    for one vmapped solve. Returns ``(qps, scale)``."""
+    ``lo ≤ b ≤ hi`` (``hi`` may be inf), stacked: without the one-maximum rows (zero rows,
+    which the solver drops), then with them for every candidate widest point of `_WIDEST`.
+    Returns ``((H, A, b, G, h), scale)``, G and h with a leading candidate axis."""
     n = options.curve_ctrl
     knots, _, _, _, gram = _static(n)
     A, b, scale = _waterline_equalities(p, options)
@@ -235,10 +235,9 @@ def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):
     H = jnp.asarray(gram / np.max(np.abs(gram)))
     tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
     rows_st = _rows(knots, _station_xi(options))
-    finite_lo, finite_hi = jnp.isfinite(lo), jnp.isfinite(hi)
-    base_G = jnp.concatenate([-_rows(knots, tp), -rows_st * finite_lo[:, None], rows_st * finite_hi[:, None]])
-    base_h = jnp.concatenate([jnp.zeros(tp.shape), jnp.where(finite_lo, -lo, 0.0) / scale,
-                              jnp.where(finite_hi, hi, 0.0) / scale])
+    finite_hi = jnp.isfinite(hi)
+    base_G = jnp.concatenate([-_rows(knots, tp), -rows_st, rows_st * finite_hi[:, None]])
+    base_h = jnp.concatenate([jnp.zeros(tp.shape), -lo / scale, jnp.where(finite_hi, hi, 0.0) / scale])
     split_rows = jnp.stack([jnp.zeros((2 * _SIDE, n))]
                            + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
     G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(split_rows)

@@ -169,7 +169,8 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
     # where the tangents do not meet between C1 and C2 (a steep waterline tangent under a
     # wide deck), no quadratic joins them: a cubic with handles of a third of the chord
     cubic = ~collinear & ~meet
-    third = jnp.linalg.norm(chord, axis=-1)[:, None] / 3
+    chord_len = jnp.linalg.norm(chord, axis=-1)
+    third = chord_len[:, None] / 3
     p1, p2 = c1 + third * d1, c2 - third * d2
     above_cubic = (
         (1 - tau) ** 3 * c1[:, None] + 3 * tau * (1 - tau) ** 2 * p1[:, None]
@@ -187,7 +188,6 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
     # A stem whose deck point is on the centreplane is a straight line: the fit follows
     # its direction there instead of δ (δ is meaningless for a line and would add a hook).
     stem = degenerate & (jnp.abs(yd) <= 1e-9 * scale)
-    chord_len = jnp.linalg.norm(chord, axis=-1)
     chord_dir = chord / jnp.where(chord_len > 0, chord_len, 1.0)[:, None]
     tangent_deck = jnp.where(stem[:, None], chord_dir, d2)
 
