@@ -175,7 +175,7 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
     xi = np.linspace(0, 1, n_stations)[1:-1]
     # the station bounds with the above-water tangents meeting first, then without them
     for meet in (True, False):
-        c, ok = _waterline_in_bounds(p, area, n, xi, q_range, profile, meet, knots, gram, A, b, scale)
+        c, ok = _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b, scale)
         if ok:
             break
     c = c * scale
@@ -183,7 +183,7 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
     return np.stack([L * greville, c], -1), ok
 
 
-def _waterline_in_bounds(p, area, n, xi, q_range, profile, meet, knots, gram, A, b, scale):
+def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b, scale):
     """Ordinates (scaled) of the fairest one-maximum waterline inside `breadth_bounds`."""
     lo, hi, possible = breadth_bounds(p, area, xi, q_range, profile, meet)
     rows = _basis(knots, xi)
