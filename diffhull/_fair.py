@@ -41,6 +41,7 @@ _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
 _SIDE = 40  # monotonicity samples on each side of the widest point
 _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
+_CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, 4× the rows'
 _MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
 
 
@@ -134,7 +135,7 @@ def _realistic_shape(c, knots, t_split):
     """Ship-shape test of an explicit curve on a grid 4× finer than the constraints' samples:
     y ≥ 0, y' ≥ 0 before ``t_split`` and ≤ 0 after, each to 10⁻³ of the largest |y| or |y'|
     (between samples the sampled constraints can be missed by that much)."""
-    t = np.linspace(0.0, 1.0, 8 * _SIDE + 1)
+    t = _CHECK_T
     y = _rows(knots, t) @ c
     d = _rows(knots, t, 1) @ c
     ty = 1e-3 * jnp.max(jnp.abs(y))
@@ -248,8 +249,7 @@ def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):
 
 def _widest(c, knots):
     """x/LWL of the largest ordinate of an explicit curve (on `_realistic_shape`'s grid)."""
-    tt = np.linspace(0.0, 1.0, 8 * _SIDE + 1)
-    return jnp.asarray(tt)[jnp.argmax(_rows(knots, tt) @ jax.lax.stop_gradient(c))]
+    return jnp.asarray(_CHECK_T)[jnp.argmax(_rows(knots, _CHECK_T) @ jax.lax.stop_gradient(c))]
 
 
 def _best_waterline(cs, oks, energies, knots):
