@@ -16,6 +16,8 @@ from jaxtyping import Array, ArrayLike, Float
 
 
 def _as_float(x) -> Array:
+    if isinstance(x, np.ndarray):  # put on the device as it is: no XLA program for the copy
+        return jax.device_put(x if np.issubdtype(x.dtype, np.floating) else x.astype(float))
     x = jnp.asarray(x)
     return x if jnp.issubdtype(x.dtype, jnp.floating) else x.astype(float)
 

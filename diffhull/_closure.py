@@ -6,9 +6,9 @@ import dataclasses
 from types import SimpleNamespace
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jaxtyping import Array, Float
 
 from ._hydrostatics import hydrostatics
@@ -51,7 +51,8 @@ def _with_targets_on_host(p: HullParameters, host: SimpleNamespace, y: np.ndarra
     """`_with_targets` in NumPy from ``host = _on_host(p)``, for concrete parameters (no XLA
     program to compile)."""
     new = _targets(host, y)
-    return eqx.tree_at(lambda q: tuple(getattr(q, n) for n in new), p, tuple(map(jnp.asarray, new.values())))
+    values = tuple(jax.device_put(np.asarray(v, dtype=float)) for v in new.values())  # no XLA program
+    return eqx.tree_at(lambda q: tuple(getattr(q, n) for n in new), p, values)
 
 
 def surface_deviation(p: HullParameters, measured) -> Float[Array, " 4"]:
@@ -68,6 +69,7 @@ def closed_curve_parameters(p: HullParameters, options: DesignOptions, design_fn
     adjoint gives exact derivatives of the closed design. Returns the corrected
     parameters and the final deviation.
     """
+    import optimistix as optx  # imported when traced: a process running exported programs needs none
 
     def step(y, p):
         hull = design_fn(_with_targets(p, y), options)

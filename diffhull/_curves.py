@@ -5,7 +5,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jaxtyping import Array, Float
 
 from ._bspline import _basis_numpy, basis
@@ -105,6 +104,8 @@ def solve_root(residual, y0: Float[Array, " 2"], args, options: DesignOptions):
     residual, a convergence flag (every residual below 1e-9, whatever Newton's step
     test said) and the condition number of the Jacobian there.
     """
+    import optimistix as optx  # imported when traced: a process running exported programs needs none
+
     solver = optx.Newton(rtol=options.solver_rtol, atol=options.solver_atol)
     sol = optx.root_find(residual, solver, y0, args=args, max_steps=options.max_steps, throw=False)
     y = sol.value

@@ -109,7 +109,11 @@ def _design_on_host(params: HullParameters, options: DesignOptions) -> Hull:
     from ._closure import closed_curve_parameters_on_host
 
     curve, ok = closed_curve_parameters_on_host(params, options, _stages_jit)
-    return _closed(params, curve, np.bool_(ok), _stages_jit(curve, options))
+    hull = _stages_jit(curve, options)
+    if int(hull.status) == STATUS.successful and not ok:  # `_closed`'s status, with no XLA program
+        status = jax.device_put(np.asarray(STATUS.closure_failed, hull.status.dtype))
+        hull = dataclasses.replace(hull, status=status)
+    return dataclasses.replace(hull, params=params, curve_params=curve)
 
 
 _design_jit = eqx.filter_jit(_design)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import lineax as lx
 from jaxtyping import Array, Float
 
 from ._bspline import BSplineSurface, averaged_knots, basis
@@ -30,6 +29,8 @@ def loft(fits: StationFits, degree_v: int = 3) -> tuple[BSplineSurface, Float[Ar
     Solves ``Σ_j W_ij M_j(v_d) = V_id`` (Eq. 23) with M + 1 = q stations, knots by
     averaging (P&T Eq. 9.8). Returns the surface and the station parameters ``v_d``.
     """
+    import lineax as lx  # imported when traced: a process running exported programs needs none
+
     ctrl = fits.control_points
     n_st = ctrl.shape[0]
     degree_v = loft_degree(degree_v, n_st)

@@ -5,12 +5,22 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 
+_HOST_SCALARS = (int, float, np.generic)
+
+
 def _as_float(x) -> Array:
+    """``x`` as a float64 JAX array. Python and NumPy values are converted by NumPy and put
+    on the device, which compiles no XLA program (``jnp.asarray`` compiles one per shape)."""
+    if isinstance(x, (*_HOST_SCALARS, np.ndarray)) or (
+        isinstance(x, (list, tuple)) and all(isinstance(v, _HOST_SCALARS) for v in x)
+    ):
+        return jax.device_put(np.asarray(x, dtype=float))
     return jnp.asarray(x, dtype=float)
 
 

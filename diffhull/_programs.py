@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import functools
 import hashlib
 import importlib
+import importlib.metadata
 import json
 import os
-import sys
 import tempfile
 import threading
 from pathlib import Path
@@ -115,16 +116,28 @@ def _key(name: str, args, dyn, static) -> str:
             "source": _source_hash(),
             "jax": jax.__version__,
             "jaxlib": jaxlib.__version__,
-            "libraries": {  # what the traced code is built from, besides JAX and diffhull
-                name: getattr(sys.modules.get(name), "__version__", None)
-                for name in ("equinox", "optimistix", "lineax", "numpy")
-            },
+            "libraries": _library_versions(),
             "x64": bool(jax.config.jax_enable_x64),
             "platform": device.platform,
             "device": device.device_kind,
         },
         sort_keys=True,
     )
+
+
+@functools.cache
+def _library_versions() -> dict[str, str | None]:
+    """The installed versions of what the traced code is built from, besides JAX and
+    diffhull (from their metadata: optimistix and lineax are imported only to trace).
+    Do not modify the result (it is cached)."""
+
+    def version(name):
+        try:
+            return importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            return None
+
+    return {name: version(name) for name in ("equinox", "optimistix", "lineax", "numpy")}
 
 
 def _source_hash() -> str:

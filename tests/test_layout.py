@@ -65,3 +65,26 @@ def test_the_check_finds_a_cycle(tmp_path, monkeypatch):
 
     with pytest.raises(AssertionError, match="_a -> diffhull._b -> diffhull._a|_b -> diffhull._a -> diffhull._b"):
         test_import_graph_has_no_cycle()
+
+
+def test_solver_libraries_are_imported_only_to_trace():
+    """``import diffhull`` leaves optimistix and lineax unimported (a command line that runs
+    exported programs never needs them), and the exported programs' key names their
+    versions whether or not they are imported."""
+    import subprocess
+    import sys
+
+    code = """if True:
+        import sys
+        import equinox as eqx
+        import diffhull as dh
+        from diffhull import _programs
+        print(sorted(m for m in ("optimistix", "lineax") if m in sys.modules))
+        args = (dh.presets.patrol_boat(), dh.DesignOptions())
+        before = _programs._key("stages", args, *eqx.partition(args, eqx.is_array))
+        import optimistix, lineax
+        after = _programs._key("stages", args, *eqx.partition(args, eqx.is_array))
+        print(before == after, '"optimistix": null' in before)
+    """
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[:2] == ["[]", "True False"]

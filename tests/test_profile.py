@@ -1,3 +1,5 @@
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
@@ -46,3 +48,45 @@ def test_numpy_evaluation_of_the_checks_equals_the_profile(nodes):
         got = _hermite(np, x, v, grid, deriv)
         assert isinstance(got, np.ndarray)
         np.testing.assert_allclose(got, np.asarray(prof(grid, deriv)), rtol=1e-14, atol=1e-14)
+
+
+def _lowerings(build):
+    """How many XLA programs JAX lowers while ``build()`` runs."""
+    from jax._src.dispatch import JAXPR_TO_MLIR_MODULE_EVENT
+
+    count = []
+
+    def listen(event, duration, **kwargs):
+        if event == JAXPR_TO_MLIR_MODULE_EVENT:
+            count.append(event)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        out = build()
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    return out, len(count)
+
+
+def test_concrete_values_become_float64_arrays_without_compiling():
+    """Python and NumPy values are converted on the host (no XLA program per shape, which
+    a repeated command would pay for each); traced values, also inside lists, as before."""
+    import jax.numpy as jnp
+
+    xs = list(np.linspace(0.0, 1.0, 17))  # a length no other test builds
+    prof, n = _lowerings(lambda: dh.Profile(xs, np.arange(17)))
+    assert n == 0
+    for leaf, want in ((prof.x, xs), (prof.value, np.arange(17.0))):
+        assert isinstance(leaf, jax.Array) and leaf.dtype == jnp.float64 and not leaf.weak_type
+        np.testing.assert_array_equal(leaf, want)
+    fields = {**{f.name: getattr(dh.presets.patrol_boat(), f.name) for f in dataclasses.fields(dh.HullParameters)},
+              "lwl": np.float32(16.7), "draught": 1}
+    p, n = _lowerings(lambda: dh.HullParameters(**fields))
+    assert n == 0 and p.lwl.dtype == p.draught.dtype == jnp.float64 and float(p.draught) == 1.0
+    assert float(p.lwl) == float(np.float32(16.7))
+
+    @jax.jit
+    def traced(a):
+        return dh.Profile([0.0, 1.0], [a, 2 * a]).value
+
+    np.testing.assert_array_equal(traced(1.5), [1.5, 3.0])
