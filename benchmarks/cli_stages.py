@@ -11,14 +11,16 @@ a fresh process on an empty cache folder (cold), then another on the cache it le
 matplotlib"``. Prints the median of the rounds of every stage and the ratio of the warm
 command to the bare start-up.
 
-``--one`` runs one process's stages, as the command line does them (patrol boat, closure
-on unless told otherwise): imports, the design with the hydrostatics' compilation and the
-writers' imports beside it (`_cli._design_then`; ``--sequential`` or a ``--repo`` without
-it runs every step after the one before) and the STEP process started before it
-(`_cli._StepProcess`, where the checkout has it), hydrostatics, then each file of
-`write_outputs`; inside `_programs.enabled` where the checkout has it, with the command
-line's cache folder (``DIFFHULL_CACHE_DIR``). ``--repo`` imports diffhull from another
-checkout.
+``--one`` runs one process's stages as this checkout's command line does them (patrol
+boat, closure on unless told otherwise): imports, the design with the hydrostatics'
+compilation and the writers' imports in a thread beside it (`_cli._beside_the_design`,
+joined once the files are written; ``--sequential`` or a ``--repo`` without it runs every
+step after the one before) and the STEP process started before it (`_cli._StepProcess`,
+where the checkout has it, writing beside the other files where its call returns a
+wait), hydrostatics, then each file of `write_outputs`; inside `_programs.enabled` where
+the checkout has it, with the command line's cache folder (``DIFFHULL_CACHE_DIR``).
+``--repo`` imports diffhull from another checkout. The headline ratio times each
+checkout's own command.
 """
 
 import time
@@ -79,22 +81,27 @@ def _stages_of_one(args, dh, _cli, cache, step, timed, out) -> None:
 
         programs = _programs.enabled(os.path.join(cache, _cli.PROGRAMS))
     opts = dh.DesignOptions(closure=not args.no_closure)
+    beside = None
     with programs:
-        if args.sequential or not hasattr(_cli, "_design_then"):
-            hull = timed("design", lambda: dh.design(dh.presets.patrol_boat(), opts))
-        else:
-            hull = timed("design", lambda: _cli._design_then(dh.presets.patrol_boat(), opts, _cli.WRITER_MODULES))
+        if not args.sequential and hasattr(_cli, "_beside_the_design"):  # as the command runs it,
+            beside = _cli._beside_the_design(opts, _cli.WRITER_MODULES)  # joined after the files
+        hull = timed("design", lambda: dh.design(dh.presets.patrol_boat(), opts))
         hydro = timed("hydrostatics", lambda: dh.hydrostatics(hull))
-    timed("hull.igs", lambda: _iges.write_iges(hull.surface, out / "hull.igs", both_sides=True, labels=["HULL"]))
-    if step is not None:
-        timed("hull.step", lambda: step(hull.surface, out / "hull.step", True))
+    wait = None
+    if step is not None:  # where step returns its wait (the worker writes beside the others)
+        wait = timed("hull.step", lambda: step(hull.surface, out / "hull.step", True))
     elif timed("OCP import", _cad.have_occ):
         timed("hull.step", lambda: _cad.write_step(hull.surface, out / "hull.step", both_sides=True))
+    timed("hull.igs", lambda: _iges.write_iges(hull.surface, out / "hull.igs", both_sides=True, labels=["HULL"]))
     timed("hull.stl", lambda: _mesh.write_stl(hull, out / "hull.stl", n_u=48, n_v=240))
     timed("offsets.csv", lambda: _offsets.write_offsets(hull, out / "offsets.csv"))
     timed("lines.png", lambda: _plots.plot_lines(hull, out / "lines.png", hydrostatics=hydro) and None)
     timed("hull.png", lambda: _plots.plot_hull(hull, out / "hull.png") and None)
     timed("report.json", lambda: _output.report(hull, opts, hydro))
+    if callable(wait):
+        timed("hull.step wait", wait)
+    if beside is not None:
+        timed("thread join", beside.join)
 
 
 def _stages(repo, cache, no_closure):
@@ -104,9 +111,11 @@ def _stages(repo, cache, no_closure):
     return json.loads(out.strip().splitlines()[-1])
 
 
-def _wall(cmd, env) -> float:
+def _wall(cmd, env, cwd) -> float:
+    """Wall time of ``cmd``, run in ``cwd``: not a checkout, whose package ``python -c``
+    would import ahead of ``PYTHONPATH``."""
     t = time.perf_counter()
-    subprocess.run(cmd, env=env, capture_output=True, check=True)
+    subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, check=True)
     return time.perf_counter() - t
 
 
@@ -128,8 +137,8 @@ def compare(args) -> None:
             env = dict(os.environ, DIFFHULL_CACHE_DIR=cache, PYTHONPATH=repo)
             cli = [sys.executable, "-c", "import sys; from diffhull import _cli; sys.exit(_cli.console() if hasattr(_cli, 'console') else _cli.main())",
                    "design", "--out", str(work / "out"), *flags]
-            bare.append(_wall([sys.executable, "-c", BARE], env))
-            command[name].append(_wall(cli, env))
+            bare.append(_wall([sys.executable, "-c", BARE], env, work))
+            command[name].append(_wall(cli, env, work))
         print(f"round {r + 1}: bare {bare[-1]:.2f} s, warm command "
               + ", ".join(f"{n} {command[n][-1]:.2f} s" for n in trees), flush=True)
     stages = list(dict.fromkeys(k for v in runs.values() for t in v for k in t))

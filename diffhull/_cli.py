@@ -82,8 +82,9 @@ def _summary(hull, options, hydro) -> str:
     return "\n".join(out)
 
 
-WRITER_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.collections")
-"""What `write_outputs` imports, besides OpenCASCADE (`_StepProcess`)."""
+WRITER_MODULES = ("scipy.interpolate", "matplotlib.figure", "matplotlib.backends.backend_agg",
+                  "matplotlib.collections")
+"""What `write_outputs` imports, in the order it needs them, besides OpenCASCADE (`_StepProcess`)."""
 
 
 class _StepProcess:
@@ -97,7 +98,7 @@ class _StepProcess:
         import os
         import subprocess
 
-        self.proc = None
+        self.proc = self.started = None
         if importlib.util.find_spec("OCP") is None:
             return
         worker = os.path.join(os.path.dirname(__file__), "_step_worker.py")
@@ -107,7 +108,13 @@ class _StepProcess:
         except OSError:
             self.proc = None
 
-    def __call__(self, surface, path, both_sides: bool) -> bool:
+    def __call__(self, surface, path, both_sides: bool):
+        """Start writing hull.step: the worker gets the patches (sent from a thread, so
+        this returns at once) and writes while this process goes on. Returns
+        ``wait(cancel=False) -> bool``, which waits for the worker and writes the file in
+        this process where the worker did not, True when the file was written;
+        ``cancel=True`` stops the worker and returns False (the caller discards the
+        folder)."""
         import subprocess
 
         from ._cad import step_patches
@@ -115,21 +122,38 @@ class _StepProcess:
         from ._step_worker import pack
 
         proc, self.proc = self.proc, None
-        if proc is not None:
+        if proc is None:
+            return lambda cancel=False: not cancel and _step_in_process(surface, path, both_sides)
+        self.started = proc
+        request, answer = pack(step_patches(surface, both_sides), path), []
+
+        def talk():
             try:
-                out, _ = proc.communicate(pack(step_patches(surface, both_sides), path), timeout=300)
-                if proc.returncode == 0 and out.split()[-1:] == [b"done"]:
-                    return True
-            except (OSError, subprocess.TimeoutExpired):
+                out, _ = proc.communicate(request, timeout=300)
+                answer.append(proc.returncode == 0 and out.split()[-1:] == [b"done"])
+            except (OSError, ValueError, subprocess.TimeoutExpired):
                 pass
-            finally:
-                _stop(proc)
-        return _step_in_process(surface, path, both_sides)
+
+        thread = threading.Thread(target=talk, name="diffhull-step", daemon=True)
+        thread.start()
+
+        def wait(cancel: bool = False) -> bool:
+            if cancel and proc.poll() is None:
+                proc.kill()
+            thread.join()
+            _stop(proc)
+            if cancel:
+                return False
+            return answer == [True] or _step_in_process(surface, path, both_sides)
+
+        return wait
 
     def close(self) -> None:
-        proc, self.proc = self.proc, None
-        if proc is not None:
-            _stop(proc)
+        """Stop the worker, whether or not it was given work."""
+        for proc in (self.proc, self.started):
+            if proc is not None:
+                _stop(proc)
+        self.proc = self.started = None
 
 
 def _stop(proc) -> None:
@@ -179,14 +203,16 @@ def _design_then(params, options, modules=()):
 
 
 def _design_cmd(args) -> int:
+    from ._design import design
     from ._hydrostatics import hydrostatics
     from ._output import _write_outputs
 
     params, options, title = _inputs(args)
     t0 = time.perf_counter()
     step = _StepProcess()
-    try:
-        hull = _design_then(params, options, WRITER_MODULES)
+    beside = _beside_the_design(options, WRITER_MODULES)  # joined at the end: its imports
+    try:  # overlap the writing too (a writer importing a module meanwhile waits for it)
+        hull = design(params, options)
         hydro = hydrostatics(hull)
         files = _write_outputs(
             hull, options, args.out, hydro=hydro, title=title, both_sides=not args.one_side,
@@ -194,6 +220,7 @@ def _design_cmd(args) -> int:
         )
     finally:
         step.close()
+        beside.join()
     print(f"diffhull design: {title}, {time.perf_counter() - t0:.1f} s")
     print(_summary(hull, options, hydro))
     print("")

@@ -120,7 +120,7 @@ def write_outputs(
     when all of them succeeded, so a failure leaves ``out`` as it was. Returns the paths.
     """
     return _write_outputs(hull, options, out, hydro=hydro, title=title, stl_resolution=stl_resolution,
-                          both_sides=both_sides, step=_step_in_process)  # fmt: skip
+                          both_sides=both_sides, step=_step_last)  # fmt: skip
 
 
 def _step_in_process(surface, path: Path, both_sides: bool) -> bool:
@@ -133,8 +133,15 @@ def _step_in_process(surface, path: Path, both_sides: bool) -> bool:
     return True
 
 
+def _step_last(surface, path: Path, both_sides: bool):
+    """hull.step written in this process when `_write_outputs` waits for it."""
+    return lambda cancel=False: not cancel and _step_in_process(surface, path, both_sides)
+
+
 def _write_outputs(hull, options, out, *, hydro, title, stl_resolution, both_sides, step) -> list[Path]:
-    """`write_outputs`, with ``step(surface, path, both_sides) -> bool`` writing hull.step."""
+    """`write_outputs`, with ``step(surface, path, both_sides)`` starting hull.step and
+    returning ``wait(cancel=False)``, called once the other files are written (so that
+    a STEP worker writes beside them) or with ``cancel=True`` when one failed."""
     from ._hydrostatics import hydrostatics
     from ._iges import write_iges
     from ._mesh import write_stl
@@ -152,9 +159,10 @@ def _write_outputs(hull, options, out, *, hydro, title, stl_resolution, both_sid
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
+    wait_for_step = None
     try:
+        wait_for_step = step(hull.surface, tmp / "hull.step", both_sides)
         write_iges(hull.surface, tmp / "hull.igs", both_sides=both_sides, labels=["HULL"])
-        step(hull.surface, tmp / "hull.step", both_sides)
         write_stl(hull, tmp / "hull.stl", n_u=stl_resolution[0], n_v=stl_resolution[1])
         write_offsets(hull, tmp / "offsets.csv")
         plot_lines(hull, tmp / "lines.png", hydrostatics=hydro)
@@ -162,6 +170,8 @@ def _write_outputs(hull, options, out, *, hydro, title, stl_resolution, both_sid
         (tmp / "params.toml").write_text(params_toml(hull.params, options, title=title), encoding="utf-8")
         (tmp / "report.json").write_text(json.dumps(report(hull, options, hydro), indent=2) + "\n",
                                          encoding="utf-8")
+        wait, wait_for_step = wait_for_step, None  # not cancelled if the STEP file itself fails
+        wait()
         names = sorted(f.name for f in tmp.iterdir())
         if not out.exists():
             os.replace(tmp, out)
@@ -170,6 +180,8 @@ def _write_outputs(hull, options, out, *, hydro, title, stl_resolution, both_sid
                 os.replace(tmp / name, out / name)
             tmp.rmdir()
     except BaseException:
+        if wait_for_step is not None:
+            wait_for_step(cancel=True)
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return [out / name for name in names]

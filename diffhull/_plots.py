@@ -22,6 +22,11 @@ def _figure(**kwargs):
     return fig
 
 
+_PNG = {"compress_level": 1}
+"""PNG encoding: zlib level 1, quicker to write than PIL's default level 6 for files a
+little larger (`benchmarks/cli_stages.py`)."""
+
+
 def _curve_panel(ax, curve, knots, degree, t, label, ylabel):
     """A curve (SAC or waterline) and its control polygon; returns its area and moment."""
     from ._curves import area_and_moment
@@ -132,7 +137,7 @@ def plot_lines(hull, path: str | Path | None = None, *, hydrostatics=None):
         f"fit ≤ {float(np.max(np.asarray(hull.fits.max_distance))) * 1000:.2f} mm"
     )
     if path is not None:
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, pil_kwargs=_PNG)
     return fig
 
 
@@ -317,5 +322,5 @@ def plot_hull(hull, path: str | Path | None = None, *, n_u: int = 36, n_v: int =
         borderaxespad=0.0,
     )
     if path is not None:
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, pil_kwargs=_PNG)
     return fig

@@ -1,5 +1,6 @@
 """Parameter files, the command line, and the output folder."""
 
+import importlib.util
 import json
 
 import jax
@@ -167,6 +168,17 @@ def test_a_failing_writer_leaves_the_output_folder_untouched(tmp_path, patrol_hu
     with pytest.raises(RuntimeError, match="disk full"):
         dh.write_outputs(patrol_hull, dh.DesignOptions(), out, stl_resolution=(12, 40))
     assert list(tmp_path.iterdir()) == []
+    if importlib.util.find_spec("OCP") is None:
+        return
+    from diffhull import _cli, _output
+
+    step = _cli._StepProcess()  # the command line's: hull.step written beside the others
+    worker = step.proc
+    with pytest.raises(RuntimeError, match="disk full"):
+        _output._write_outputs(patrol_hull, dh.DesignOptions(), out, hydro=None, title="", stl_resolution=(12, 40),
+                               both_sides=True, step=step)  # fmt: skip
+    assert worker.poll() is not None and list(tmp_path.iterdir()) == []  # stopped, nothing left
+    step.close()
 
 
 def _step_body(path):
@@ -188,18 +200,18 @@ def test_step_process_writes_what_write_step_writes_and_falls_back(tmp_path, pat
     step = _cli._StepProcess()
     worker = step.proc
     assert worker is not None
-    assert step(surface, tmp_path / "worker.step", False)
+    assert step(surface, tmp_path / "worker.step", False)()
     assert worker.returncode == 0  # written by the worker, not the fallback
     assert _step_body(tmp_path / "worker.step") == _step_body(tmp_path / "direct.step")
     step = _cli._StepProcess()
     step.proc.kill()
-    assert step(surface, tmp_path / "fallback.step", False)  # written in process
+    assert step(surface, tmp_path / "fallback.step", False)()  # written in process
     assert _step_body(tmp_path / "fallback.step") == _step_body(tmp_path / "direct.step")
     step.close()
     monkeypatch.setattr("importlib.util.find_spec", lambda name, *a: None)
     monkeypatch.setattr("diffhull._cad.have_occ", lambda: False)
     step = _cli._StepProcess()
-    assert step.proc is None and not step(surface, tmp_path / "none.step", False)
+    assert step.proc is None and not step(surface, tmp_path / "none.step", False)()
     assert not (tmp_path / "none.step").exists()
 
 
