@@ -24,10 +24,15 @@ jax.config.update("jax_enable_x64", True)
 # whole test process (and the CLI subprocesses inherit it): point it at a fresh folder
 # per run, so that the tests neither write into the user's ~/.cache nor run faster or
 # slower depending on what an earlier run left there.
+# Under pytest-xdist each worker gets its own folder inside it (JAX writes cache entries
+# in place, so a worker could read another's half-written one).
 if "DIFFHULL_CACHE_DIR" not in os.environ:
     _CACHE = tempfile.mkdtemp(prefix="diffhull-test-cache-")
-    os.environ["DIFFHULL_CACHE_DIR"] = _CACHE
+    os.environ["DIFFHULL_CACHE_DIR"] = os.environ["DIFFHULL_TEST_CACHE_ROOT"] = _CACHE
     atexit.register(shutil.rmtree, _CACHE, True)
+elif os.environ.get("PYTEST_XDIST_WORKER") and "DIFFHULL_TEST_CACHE_ROOT" in os.environ:
+    os.environ["DIFFHULL_CACHE_DIR"] = os.path.join(os.environ["DIFFHULL_TEST_CACHE_ROOT"],
+                                                    os.environ["PYTEST_XDIST_WORKER"])
 
 
 def _mapped_regions() -> int:

@@ -14,6 +14,7 @@ from scipy.optimize import LinearConstraint, minimize, nnls
 import diffhull as dh
 from diffhull import _fair, _qp
 from diffhull._sac import solve_sac
+from diffhull._stations import build_stations
 from diffhull._waterline import solve_waterline
 
 FAIR = dh.DesignOptions(curves="fair")
@@ -23,6 +24,9 @@ FAIR = dh.DesignOptions(curves="fair")
 def _curves(p, options):
     sac = solve_sac(p, options)
     return sac, solve_waterline(p, options, sac=sac)
+
+
+_stations = eqx.filter_jit(build_stations)
 
 
 def _explicit(curve, lwl):
@@ -75,10 +79,10 @@ def test_fair_curves_meet_table1_to_1e10(preset_curves):
 
 def test_fair_stations_are_buildable(preset_curves):
     """The station conditions of Sec. 3.3 hold at every station of both presets."""
-    p, _, _ = preset_curves
-    hull = dh.design(p, FAIR, throw=False)
-    assert np.all(np.asarray(hull.stations.problem) == 0)
-    q = np.asarray(hull.stations.q)[1:-1]
+    p, sac, wl = preset_curves
+    stations = _stations(p, sac, wl, FAIR)
+    assert np.all(np.asarray(stations.problem) == 0)
+    q = np.asarray(stations.q)[1:-1]
     lo, hi = FAIR.station_q
     assert np.all(q >= lo * (1 - 1e-9)) and np.all(q <= hi * (1 + 1e-9))
 
@@ -103,16 +107,30 @@ def _scipy_qp(H, A, b, G, h, start):
     return r.x
 
 
+@jax.jit
+def _qp_solve(H, A, b, G, h):
+    c, ok, _ = _qp.solve_qp(_qp.QP(H, A, b, G, h))
+    return c, ok
+
+
+@jax.jit
+def _qp_jvp(H, A, b, G, h, db, dh_):
+    return jax.jvp(lambda b, h: _qp_solve(H, A, b, G, h)[0], (b, h), (db, dh_))[1]
+
+
+@jax.jit
+def _qp_grad(H, A, b, G, h, w):
+    return jax.grad(lambda b, h: _qp_solve(H, A, b, G, h)[0] @ w, argnums=(0, 1))(b, h)
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
+    """The QP's solution against SciPy and by its optimality conditions; its forward and
+    reverse derivatives against central differences (one compiled program per mode,
+    shared by the seeds)."""
     rng = np.random.default_rng(seed)
     H, A, b, G, h, start = _random_qp(rng)
-
-    def solve(b, h):
-        c, ok, _ = _qp.solve_qp(_qp.QP(jnp.asarray(H), jnp.asarray(A), b, jnp.asarray(G), h))
-        return c, ok
-
-    c, ok = jax.jit(solve)(jnp.asarray(b), jnp.asarray(h))
+    c, ok = _qp_solve(H, A, b, G, h)
     assert bool(ok)
     c = np.asarray(c)
     np.testing.assert_allclose(c, _scipy_qp(H, A, b, G, h, start), atol=1e-5)  # the oracle's accuracy
@@ -127,12 +145,12 @@ def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
     # forward and reverse derivatives equal central differences (the active set stays)
     db, dh_ = rng.normal(size=b.shape), rng.normal(size=h.shape)
     eps = 1e-6
-    fd = (np.asarray(solve(b + eps * db, h + eps * dh_)[0]) - np.asarray(solve(b - eps * db, h - eps * dh_)[0])) / (2 * eps)
-    _, jvp = jax.jvp(lambda b, h: solve(b, h)[0], (jnp.asarray(b), jnp.asarray(h)), (jnp.asarray(db), jnp.asarray(dh_)))
-    np.testing.assert_allclose(np.asarray(jvp), fd, rtol=1e-6, atol=1e-8)
-    c = jnp.asarray(c)
+    fd = (np.asarray(_qp_solve(H, A, b + eps * db, G, h + eps * dh_)[0])
+          - np.asarray(_qp_solve(H, A, b - eps * db, G, h - eps * dh_)[0])) / (2 * eps)
+    jvp = np.asarray(_qp_jvp(H, A, b, G, h, db, dh_))
+    np.testing.assert_allclose(jvp, fd, rtol=1e-6, atol=1e-8)
     w = rng.normal(size=c.shape)
-    gb, gh = jax.grad(lambda b, h: solve(b, h)[0] @ w, argnums=(0, 1))(jnp.asarray(b), jnp.asarray(h))
+    gb, gh = _qp_grad(H, A, b, G, h, w)
     assert float(gb @ db + gh @ dh_) == pytest.approx(float(w @ jvp), rel=1e-10)
 
 
@@ -179,7 +197,7 @@ def test_fair_vmap_equals_loop():
 def test_fair_widens_the_design_space():
     """A displacement 8 % above the patrol boat's has no ship-like paper SAC, but a fair one."""
     p = dataclasses.replace(dh.presets.patrol_boat(), displacement=46.6 * 1.08)
-    assert not bool(solve_sac(p, dh.DesignOptions()).realistic)
+    assert not bool(eqx.filter_jit(solve_sac)(p, dh.DesignOptions()).realistic)
     sac, wl = _curves(p, FAIR)
     assert bool(sac.realistic) and bool(sac.converged)
 
@@ -216,20 +234,21 @@ def test_fair_waterline_is_not_bound_by_the_paper_bezier_awp_rule():
         dh.parse_params(dh.params_toml(q, dh.DesignOptions()))
 
 
-def test_fair_waterline_keeps_quadratic_stations_where_it_can():
+def test_fair_waterline_keeps_quadratic_stations_where_it_can(preset_curves):
     """The fair waterline first keeps every station's above-water tangents meeting (a
     quadratic Bézier, as on both presets); where no such waterline exists (a steep deck
-    angle over a wide deck), it drops that bound and those stations are cubic above water."""
-    for preset in ("patrol_boat", "sailing_ship"):
-        hull = dh.design(getattr(dh.presets, preset)(), FAIR, throw=False)
-        assert not bool(np.any(np.asarray(hull.stations.cubic_above)))
-    p = dh.presets.patrol_boat()
-    deck = p.deckline_halfbreadth
-    p = dataclasses.replace(p, deck_angle=dh.Profile([0.0], [75.0]),
+    angle over a wide deck), it drops that bound and those stations are cubic above water.
+    (Stations only: a whole design on cubic stations is tests/test_stations.py's.)"""
+    p, sac, wl = preset_curves
+    assert not bool(np.any(np.asarray(_stations(p, sac, wl, FAIR).cubic_above)))
+    if p.lwl != dh.presets.patrol_boat().lwl:
+        return
+    deck, angle = p.deckline_halfbreadth, p.deck_angle  # 75° everywhere: the same structure
+    p = dataclasses.replace(p, deck_angle=dh.Profile(np.asarray(angle.x), np.full(np.shape(angle.value), 75.0)),
                             deckline_halfbreadth=dh.Profile(np.asarray(deck.x), 1.3 * np.asarray(deck.value)))
-    hull = dh.design(p, FAIR, throw=False)
-    assert int(hull.status) in (dh.STATUS.successful, dh.STATUS.fit_tolerance)
-    assert int(np.sum(np.asarray(hull.stations.cubic_above))) >= 5
-    assert np.max(np.abs(np.asarray(hull.waterline.residual))) < 1e-10
-    assert np.max(np.abs(np.asarray(hull.sac.residual))) < 1e-10
-    assert bool(np.all(np.asarray(hull.stations.feasible)))
+    sac, wl = _curves(p, FAIR)
+    st = _stations(p, sac, wl, FAIR)
+    assert int(np.sum(np.asarray(st.cubic_above))) >= 5
+    assert np.max(np.abs(np.asarray(wl.residual))) < 1e-10
+    assert np.max(np.abs(np.asarray(sac.residual))) < 1e-10
+    assert bool(np.all(np.asarray(st.feasible)))

@@ -68,12 +68,14 @@ def _check(params, opts, modes=("fwd", "rev")):
                                        err_msg=f"{mode} d/d{name}")
 
 
-# Full Jacobians cost several minutes each on 2 cores, so only the sailing-ship case is in the
-# default suite. With --slow (run on 2026-12-13): the patrol-boat case (fwd and rev) and the
-# randomised design (rev) passed; the two closure cases had not finished after 60 minutes and
-# are unverified. Closure is checked in the default suite along random directions, both modes
-# (test_closure_directional_derivatives_match_finite_differences).
-@pytest.mark.parametrize("preset", ["sailing_ship", pytest.param("patrol_boat", marks=pytest.mark.slow)])
+# Full Jacobians: --slow (with --slow, on 2026-12-13: the patrol-boat case, fwd and rev, and
+# the randomised design, rev, passed; the two closure cases had not finished after 60
+# minutes and are unverified). The default suite checks the same derivatives along random
+# directions: forward mode of the open and the closed design below, reverse mode of the
+# design w.r.t. every float parameter (tests/test_design.py); reverse mode with closure is
+# --slow (test_closure_directional_derivatives_match_finite_differences[rev]).
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["sailing_ship", "patrol_boat"])
 def test_hydrostatics_jacobians_match_finite_differences(preset):
     _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE))
 
@@ -90,37 +92,58 @@ def test_hydrostatics_jacobian_with_closure(preset):
     _check(getattr(dh.presets, preset)(), dh.DesignOptions(**BASE, closure=True), modes=("rev",))
 
 
-def test_closure_directional_derivatives_match_finite_differences():
-    """Closure on, both modes: J·d by jvp (forward) and wᵀJ·d from the reverse-mode
-    gradient of wᵀf, against central differences along random directions d (the full
-    Jacobians with closure are the --slow tests above)."""
+SMALL = dict(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6, tolerance=1.0)
+"""Small static sizes keep the compiled graphs (closure: designs inside a fixed point,
+differentiated) cheap; the fit's default iteration bound, so that every station's fit
+converges and its implicit derivative is exact."""
+
+
+def _directional(opts, mode: str) -> None:
+    """``mode`` "fwd": J·d by jvp; "rev": wᵀJ·d from the reverse-mode gradient of wᵀf; each
+    against central differences of the sailing ship's hydrostatics along two random
+    directions d over every free parameter."""
     p = dh.presets.sailing_ship()
-    # small static sizes keep the closure's compiled graph (designs inside a fixed point,
-    # differentiated both ways) cheap; the fit's default iteration bound, so that every
-    # station's fit converges and its implicit derivative is exact
-    opts = dh.DesignOptions(n_stations=7, n_ctrl=6, n_samples_under=12, n_samples_above=6,
-                            tolerance=1.0, closure=True)
     flat, unflat, names = _flat(p)
     free = np.array([not (flat[j] == 0.0 and ("sac_area" in n or "wl_halfbreadth" in n
                                                or "deckline_halfbreadth.value" in n))
                      and not (".x[" in n and flat[j] in (0.0, 1.0)) for j, n in enumerate(names)])
-    # one compiled jvp gives both f (for the differences) and J·d
-    jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,)))
-    zero = np.zeros_like(flat)
-    f0 = np.asarray(jvp(flat, zero)[0])
+    if mode == "fwd":  # one compiled jvp gives both f (for the differences) and J·d
+        jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,)))
+        zero = np.zeros_like(flat)
+        f = lambda v: np.asarray(jvp(v, zero)[0])  # noqa: E731
+    else:
+        f = jax.jit(lambda v: _vector(unflat(v), opts))
+    f0 = np.asarray(f(flat))
     scale = np.abs(f0) + 1e-3
     rng = np.random.default_rng(3)
     w = rng.standard_normal(f0.size) / scale
-    grad = jax.jit(jax.grad(lambda v: jnp.dot(w, _vector(unflat(v), opts))))(flat)
+    if mode == "rev":
+        grad = np.asarray(jax.jit(jax.grad(lambda v: jnp.dot(w, _vector(unflat(v), opts))))(flat))
+        assert np.all(np.isfinite(grad))
     for _ in range(2):
         d = rng.standard_normal(flat.size) * free * np.maximum(np.abs(flat), 1.0)
         h = 1e-6
-        fd = (np.asarray(jvp(flat + h * d, zero)[0]) - np.asarray(jvp(flat - h * d, zero)[0])) / (2 * h)
-        fwd = np.asarray(jvp(flat, d)[1])
-        assert np.all(np.isfinite(fwd)) and np.all(np.isfinite(grad))
-        np.testing.assert_allclose(fwd / scale, fd / scale, rtol=1e-5, atol=1e-6)
-        g = np.asarray(grad) * d
-        assert abs(g.sum() - np.dot(w, fd)) <= 1e-5 * np.sum(np.abs(g))  # relative to the terms' size
+        fd = (np.asarray(f(flat + h * d)) - np.asarray(f(flat - h * d))) / (2 * h)
+        if mode == "fwd":
+            fwd = np.asarray(jvp(flat, d)[1])
+            assert np.all(np.isfinite(fwd))
+            np.testing.assert_allclose(fwd / scale, fd / scale, rtol=1e-5, atol=1e-6)
+        else:
+            g = grad * d
+            assert abs(g.sum() - np.dot(w, fd)) <= 1e-5 * np.sum(np.abs(g))  # relative to the terms' size
+
+
+def test_directional_derivatives_match_finite_differences():
+    """The open design, forward mode, every hydrostatics field (the full Jacobians, both
+    modes, are --slow above)."""
+    _directional(dh.DesignOptions(**SMALL), "fwd")
+
+
+@pytest.mark.parametrize("mode", ["fwd", pytest.param("rev", marks=pytest.mark.slow)])
+def test_closure_directional_derivatives_match_finite_differences(mode):
+    """Closure on: the fixed point's implicit derivatives, forward mode in the default
+    suite, reverse mode (a 40 s compilation) with --slow."""
+    _directional(dh.DesignOptions(**SMALL, closure=True), mode)
 
 
 @pytest.mark.slow
