@@ -35,7 +35,6 @@ _COMPILED: dict[str, object] = {}
 _LOCKS: dict[str, threading.Lock] = {}
 _GUARD = threading.Lock()
 _REGISTERED: set[type] = set()
-_SOURCE: list[str] = []
 
 
 @contextlib.contextmanager
@@ -140,16 +139,15 @@ def _library_versions() -> dict[str, str | None]:
     return {name: version(name) for name in ("equinox", "optimistix", "lineax", "numpy")}
 
 
+@functools.cache
 def _source_hash() -> str:
     """SHA-256 of diffhull's own source files, so an edited checkout never reuses a
     program exported from other code."""
-    if not _SOURCE:
-        root = Path(__file__).parent
-        h = hashlib.sha256()
-        for path in sorted(root.rglob("*.py")):
-            h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-        _SOURCE.append(h.hexdigest())
-    return _SOURCE[0]
+    root = Path(__file__).parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def _export(jitted, dyn, static):
