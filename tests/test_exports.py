@@ -2,6 +2,7 @@
 
 import csv
 
+import jax
 import numpy as np
 import pytest
 import scipy.optimize
@@ -131,17 +132,18 @@ def test_offsets_table_on_the_surface(patrol_hull, tmp_path):
     np.testing.assert_allclose(x, np.asarray(patrol_hull.stations.x), atol=1e-4)
     s, sv = patrol_hull.surface, np.asarray(patrol_hull.station_v)
     T = float(patrol_hull.params.draught)
+    evaluate = jax.jit(lambda u, v: s.evaluate(u, v))  # one program for the many points of brentq
     checked = 0
     for i, row in enumerate(rows[1:]):
         for k, cell in enumerate(row[1:]):
             zk = z[k]
-            zs = lambda u: float(s.evaluate(u, sv[i])[2]) - zk  # noqa: E731
+            zs = lambda u: float(evaluate(u, sv[i])[2]) - zk  # noqa: E731
             if cell == "":
                 # the station does not reach this height (or starts above it)
                 assert zs(0.0) > 0 or zs(1.0) < 0
                 continue
             u = scipy.optimize.brentq(zs, 0.0, 1.0, xtol=1e-14)
-            assert abs(float(cell) - float(s.evaluate(u, sv[i])[1])) <= 0.6e-4  # written to 0.1 mm
+            assert abs(float(cell) - float(evaluate(u, sv[i])[1])) <= 0.6e-4  # written to 0.1 mm
             checked += 1
     assert checked > 50
     # at the design waterline the offsets are the stations' analytic half-breadths, to the fit tolerance

@@ -234,16 +234,19 @@ def test_fair_waterline_is_not_bound_by_the_paper_bezier_awp_rule():
         dh.parse_params(dh.params_toml(q, dh.DesignOptions()))
 
 
-def test_fair_waterline_keeps_quadratic_stations_where_it_can(preset_curves):
-    """The fair waterline first keeps every station's above-water tangents meeting (a
-    quadratic Bézier, as on both presets); where no such waterline exists (a steep deck
-    angle over a wide deck), it drops that bound and those stations are cubic above water.
-    (Stations only: a whole design on cubic stations is tests/test_stations.py's.)"""
+def test_fair_presets_keep_quadratic_stations(preset_curves):
+    """The fair waterline first keeps every station's above-water tangents meeting: a
+    quadratic Bézier above water at every station of both presets."""
     p, sac, wl = preset_curves
     assert not bool(np.any(np.asarray(_stations(p, sac, wl, FAIR).cubic_above)))
-    if p.lwl != dh.presets.patrol_boat().lwl:
-        return
-    deck, angle = p.deckline_halfbreadth, p.deck_angle  # 75° everywhere: the same structure
+
+
+def test_fair_waterline_drops_the_tangent_bound_where_no_waterline_meets_it():
+    """A steep deck angle over a wide deck: no fair waterline keeps the above-water tangents
+    meeting, so that bound is dropped and those stations are cubic above water (stations
+    only: a whole design on cubic stations is tests/test_stations.py's)."""
+    p = dh.presets.patrol_boat()
+    deck, angle = p.deckline_halfbreadth, p.deck_angle  # 75° everywhere, the preset's structure
     p = dataclasses.replace(p, deck_angle=dh.Profile(np.asarray(angle.x), np.full(np.shape(angle.value), 75.0)),
                             deckline_halfbreadth=dh.Profile(np.asarray(deck.x), 1.3 * np.asarray(deck.value)))
     sac, wl = _curves(p, FAIR)
