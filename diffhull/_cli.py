@@ -118,12 +118,12 @@ class _StepProcess:
         import subprocess
 
         from ._cad import step_patches
-        from ._output import _step_in_process
+        from ._output import _step_in_process, _step_last
         from ._step_worker import pack
 
         proc, self.proc = self.proc, None
         if proc is None:
-            return lambda cancel=False: not cancel and _step_in_process(surface, path, both_sides)
+            return _step_last(surface, path, both_sides)
         self.started = proc
         request, answer = pack(step_patches(surface, both_sides), path), []
 

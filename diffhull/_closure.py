@@ -6,13 +6,12 @@ import dataclasses
 from types import SimpleNamespace
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
 from ._hydrostatics import hydrostatics
-from ._params import DesignOptions, HullParameters
+from ._params import DesignOptions, HullParameters, _as_float
 
 CLOSED_FIELDS = ("displacement", "lcb", "awp", "lcf")
 
@@ -51,7 +50,7 @@ def _with_targets_on_host(p: HullParameters, host: SimpleNamespace, y: np.ndarra
     """`_with_targets` in NumPy from ``host = _on_host(p)``, for concrete parameters (no XLA
     program to compile)."""
     new = _targets(host, y)
-    values = tuple(jax.device_put(np.asarray(v, dtype=float)) for v in new.values())  # no XLA program
+    values = tuple(_as_float(v) for v in new.values())  # tree_at runs no field converter
     return eqx.tree_at(lambda q: tuple(getattr(q, n) for n in new), p, values)
 
 
