@@ -247,17 +247,19 @@ def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):
     return (H, A, b, G, h), scale
 
 
-def _widest(c, knots):
-    """x/LWL of the largest ordinate of an explicit curve (on `_realistic_shape`'s grid)."""
-    return jnp.asarray(_CHECK_T)[jnp.argmax(_rows(knots, _CHECK_T) @ jax.lax.stop_gradient(c))]
+def _one_widest(c, knots):
+    """`_realistic_shape` about the curve's own widest point: its largest ordinate on the
+    test's grid (a candidate's widest point may lie a little off its split, between the
+    sampled rows)."""
+    widest = jnp.asarray(_CHECK_T)[jnp.argmax(_rows(knots, _CHECK_T) @ jax.lax.stop_gradient(c))]
+    return _realistic_shape(c, knots, widest)
 
 
 def _best_waterline(cs, oks, energies, knots):
     """The fairest ship-shaped waterline of a batch of QP solutions: the lowest-energy one
-    that is verified optimal and has one widest point (`_realistic_shape` about its own
-    largest ordinate: a candidate's widest point may lie a little off its split, between
-    the sampled rows). Returns ``(c, ok, realistic)``, ``c`` scaled."""
-    shaped = jax.vmap(lambda c: _realistic_shape(c, knots, _widest(c, knots)))(cs)
+    that is verified optimal and has one widest point (`_one_widest`). Returns ``(c, ok,
+    realistic)``, ``c`` scaled."""
+    shaped = jax.vmap(lambda c: _one_widest(c, knots))(cs)
     good = oks & shaped
     best = jnp.argmin(jnp.where(good, energies, jnp.inf))
     return cs[best], oks[best], good[best]
@@ -275,7 +277,7 @@ def _solve_waterline_qps(p, lo, hi, options):
         return solve_qp(QP(H, A, b, g, hh))
 
     c0, ok0, _ = solve(G[0], h[0])
-    good0 = ok0 & _realistic_shape(c0, knots, _widest(c0, knots))
+    good0 = ok0 & _one_widest(c0, knots)
 
     def candidates():
         return _best_waterline(*jax.vmap(solve)(G[1:], h[1:]), knots)
