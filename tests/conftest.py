@@ -109,3 +109,16 @@ def perturbed(params: dh.HullParameters, rng: np.random.Generator, rel: float) -
                  "lcf", "wl_angle_aft", "wl_angle_fore"):
         changes[name] = float(getattr(params, name)) * (1 + rel * rng.uniform(-1, 1))
     return dataclasses.replace(params, **changes)
+
+
+def steep_deck_patrol_boat() -> dh.HullParameters:
+    """The patrol boat with a 75° deck angle over a deckline 1.3× wider: the waterline and
+    deck tangents of many stations do not meet between C1 and C2. The preset's profile
+    nodes are kept, so its programs (same structure) are reused."""
+    p = dh.presets.patrol_boat()
+    deck, angle = p.deckline_halfbreadth, p.deck_angle
+    return dataclasses.replace(
+        p,
+        deck_angle=dh.Profile(np.asarray(angle.x), np.full(np.shape(angle.value), 75.0)),
+        deckline_halfbreadth=dh.Profile(np.asarray(deck.x), 1.3 * np.asarray(deck.value)),
+    )

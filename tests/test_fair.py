@@ -7,12 +7,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import steep_deck_patrol_boat
 from scipy.integrate import quad
 from scipy.interpolate import BSpline
 from scipy.optimize import LinearConstraint, minimize, nnls
 
 import diffhull as dh
-from diffhull import _fair, _qp
+from diffhull import _qp
 from diffhull._sac import solve_sac
 from diffhull._stations import build_stations
 from diffhull._waterline import solve_waterline
@@ -245,10 +246,7 @@ def test_fair_waterline_drops_the_tangent_bound_where_no_waterline_meets_it():
     """A steep deck angle over a wide deck: no fair waterline keeps the above-water tangents
     meeting, so that bound is dropped and those stations are cubic above water (stations
     only: a whole design on cubic stations is tests/test_stations.py's)."""
-    p = dh.presets.patrol_boat()
-    deck, angle = p.deckline_halfbreadth, p.deck_angle  # 75° everywhere, the preset's structure
-    p = dataclasses.replace(p, deck_angle=dh.Profile(np.asarray(angle.x), np.full(np.shape(angle.value), 75.0)),
-                            deckline_halfbreadth=dh.Profile(np.asarray(deck.x), 1.3 * np.asarray(deck.value)))
+    p = steep_deck_patrol_boat()
     sac, wl = _curves(p, FAIR)
     st = _stations(p, sac, wl, FAIR)
     assert int(np.sum(np.asarray(st.cubic_above))) >= 5

@@ -40,6 +40,15 @@ def _flat(params):
     return flat, unflat, names
 
 
+def _free(flat, names) -> np.ndarray:
+    """The parameters that central differences can step both ways: not a closed end (a
+    zero end area or half-breadth: negative ones are not hulls) nor a profile's end node
+    at 0 or 1 (the profile is held constant beyond it)."""
+    closed_end = ("sac_area", "wl_halfbreadth", "deckline_halfbreadth.value")
+    return np.array([not (v == 0.0 and any(c in n for c in closed_end))
+                     and not (".x[" in n and v in (0.0, 1.0)) for v, n in zip(flat, names)])
+
+
 def _check(params, opts, modes=("fwd", "rev")):
     flat, unflat, names = _flat(params)
     f = jax.jit(lambda v: _vector(unflat(v), opts))
@@ -50,12 +59,11 @@ def _check(params, opts, modes=("fwd", "rev")):
         jac["rev"] = np.asarray(jax.jit(jax.jacrev(lambda v: _vector(unflat(v), opts)))(flat))
     f0 = np.asarray(f(flat))
     scale = np.abs(f0) + 1e-3
+    free = _free(flat, names)
     for j, name in enumerate(names):
         v = flat[j]
-        if v == 0.0 and ("sac_area" in name or "wl_halfbreadth" in name or "deckline_halfbreadth.value" in name):
-            continue  # a closed end: negative areas are not hulls, one-sided only
-        if ".x[" in name and v in (0.0, 1.0):
-            continue  # a profile's end node: the profile is held constant beyond it (one-sided)
+        if not free[j]:
+            continue  # one-sided only
         h = 1e-6 * max(abs(v), 1.0)  # the patrol boat sits near a fold: small steps
         e = np.zeros_like(flat)
         e[j] = h
@@ -104,9 +112,7 @@ def _directional(opts, mode: str) -> None:
     directions d over every free parameter."""
     p = dh.presets.sailing_ship()
     flat, unflat, names = _flat(p)
-    free = np.array([not (flat[j] == 0.0 and ("sac_area" in n or "wl_halfbreadth" in n
-                                               or "deckline_halfbreadth.value" in n))
-                     and not (".x[" in n and flat[j] in (0.0, 1.0)) for j, n in enumerate(names)])
+    free = _free(flat, names)
     if mode == "fwd":  # one compiled jvp gives both f (for the differences) and J·d
         jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,)))
         zero = np.zeros_like(flat)
@@ -178,9 +184,7 @@ def test_fair_curves_directional_derivatives_match_finite_differences():
             checked += 1
             if checked > 7:
                 break
-            free = np.array([not (flat[j] == 0.0 and ("sac_area" in n or "wl_halfbreadth" in n
-                                                       or "deckline_halfbreadth.value" in n))
-                             and not (".x[" in n and flat[j] in (0.0, 1.0)) for j, n in enumerate(names)])
+            free = _free(flat, names)
             zero = np.zeros_like(flat)
             f0 = np.asarray(jvp(flat, zero)[0])
             scale = np.abs(f0) + 1e-3

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from conftest import steep_deck_patrol_boat
 from scipy.integrate import quad
 from scipy.interpolate import BSpline
 from scipy.optimize import brentq
@@ -71,12 +72,7 @@ def test_tangents_that_do_not_meet_give_a_g1_cubic_above_water():
     """A steep deck angle over a wide deck: the waterline tangent and the deck tangent do not
     meet between C1 and C2, so no quadratic joins them; the station is the cubic Bézier
     C1, C1 + (ℓ/3)·d₁, C2 − (ℓ/3)·d₂, C2 (G1 at both ends) and the design is a hull."""
-    import dataclasses
-
-    p = dh.presets.patrol_boat()
-    deck = p.deckline_halfbreadth
-    p = dataclasses.replace(p, deck_angle=dh.Profile([0.0], [75.0]),
-                            deckline_halfbreadth=dh.Profile(np.asarray(deck.x), 1.3 * np.asarray(deck.value)))
+    p = steep_deck_patrol_boat()
     h = dh.design(p, throw=False)
     assert int(h.status) in (dh.STATUS.successful, dh.STATUS.fit_tolerance)
     st = h.stations
