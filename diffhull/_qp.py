@@ -85,9 +85,10 @@ def _independent(basis_eq, G, score, active):
     n, ne = basis_eq.shape
     basis0 = jnp.zeros((n, n)).at[:, :ne].set(basis_eq)
     order = jnp.argsort(-score)
+    n_active = jnp.sum(active)
 
-    def body(i, carry):
-        vecs, count, keep = carry
+    def body(carry):
+        i, vecs, count, keep = carry
         j = order[i]
         g = G[j]
         r = g - vecs @ (vecs.T @ g)
@@ -96,10 +97,14 @@ def _independent(basis_eq, G, score, active):
         slot = jnp.minimum(count, n - 1)
         col = jnp.where(ok, r / jnp.where(ok, nr, 1.0), vecs[:, slot])
         vecs = jax.lax.dynamic_update_slice(vecs, col[:, None], (0, slot))
-        return vecs, count + ok.astype(count.dtype), keep.at[j].set(ok)
+        return i + 1, vecs, count + ok.astype(count.dtype), keep.at[j].set(ok)
 
-    init = (basis0, jnp.asarray(ne), jnp.zeros(G.shape[0], bool))
-    return jax.lax.fori_loop(0, G.shape[0], body, init)[2]
+    def running(carry):  # the active rows come first in ``order``; the rest are not kept
+        i, _, count, _ = carry
+        return (i < n_active) & (count < n)
+
+    init = (jnp.asarray(0), basis0, jnp.asarray(ne), jnp.zeros(G.shape[0], bool))
+    return jax.lax.while_loop(running, body, init)[3]
 
 
 def _kkt(H, A, b, G, h, keep):
