@@ -125,10 +125,10 @@ def bench_compile_and_gradient(p, opts, repeat, out, do_gradient):
 
 def bench_curves(p, repeat):
     """The SAC and waterline stage alone and a whole design, under ``curves="paper"`` (the
-    2 × 2 Newton solves from ten starts) and ``curves="fair"`` (the QPs), for one design and
-    per design of a vmapped batch of 100."""
-    from diffhull._sac import solve_sac
-    from diffhull._waterline import solve_waterline
+    2 × 2 Newton solves from ten starts) and ``curves="fair"`` (the QPs; in a vmapped batch
+    the joint QPs run for every design, as both sides of a `jax.lax.cond` do), for one design
+    and per design of a vmapped batch of 100."""
+    from diffhull._design import solve_curves
 
     batch = _batch(p, 100)
     out = {}
@@ -136,8 +136,8 @@ def bench_curves(p, repeat):
         o = dh.DesignOptions(curves=curves)
 
         def stage(q, o=o):
-            sac = solve_sac(q, o)
-            return sac.control_points, solve_waterline(q, o, sac=sac).control_points
+            sac, wl = solve_curves(q, o)
+            return sac.control_points, wl.control_points
 
         one = jax.jit(stage).lower(p).compile()
         many = jax.jit(jax.vmap(stage)).lower(batch).compile()

@@ -15,9 +15,9 @@ from ._fit import fit_stations
 from ._hull import Hull
 from ._loft import loft
 from ._params import PROFILE_FIELDS, SCALAR_FIELDS, DesignOptions, HullParameters
-from ._sac import solve_sac
+from ._sac import SAC, fair_sac, solve_sac
 from ._stations import build_stations
-from ._waterline import solve_waterline
+from ._waterline import Waterline, fair_waterline, solve_waterline, station_areas
 
 
 def _inputs_finite(params: HullParameters) -> Array:
@@ -37,9 +37,33 @@ def curve_status(options: DesignOptions) -> dict[str, tuple[int, int]]:
     }
 
 
-def _stages(params: HullParameters, options: DesignOptions) -> Hull:
+def solve_curves(params: HullParameters, options: DesignOptions) -> tuple[SAC, Waterline]:
+    """The SAC (Sec. 3.1), then the waterline (Sec. 3.2). With ``curves="fair"``, where the
+    SAC is realistic but no waterline keeps every station buildable for its areas, both
+    curves are solved together (`diffhull._fair.joint_ordinates`, about the half-breadths
+    those areas need) and replace the pair where that finds realistic ones
+    (`jax.lax.cond`: under vmap both run)."""
     sac = solve_sac(params, options)
     wl = solve_waterline(params, options, sac=sac)
+    if options.curves != "fair":
+        return sac, wl
+    from ._fair import joint_ordinates, station_breadth_bounds
+
+    def joint():
+        area = station_areas(params, sac, options)
+        lo, hi, _ = station_breadth_bounds(params, area, options, meet=False)
+        (c_sac, c_wl), ok, sac_ok, wl_ok = joint_ordinates(params, jnp.minimum(lo, hi), options)
+        pair = (fair_sac(params, options, c_sac, ok, sac_ok),
+                fair_waterline(params, options, c_wl, ok, wl_ok, jnp.ones_like(lo, bool)))
+        use = pair[0].realistic & pair[1].realistic & pair[1].converged
+        return jax.tree_util.tree_map(lambda a, b: jnp.where(use, a, b), pair, (sac, wl))
+
+    rescue = sac.realistic & ~(wl.realistic & wl.converged)
+    return jax.lax.cond(rescue, joint, lambda: (sac, wl))
+
+
+def _stages(params: HullParameters, options: DesignOptions) -> Hull:
+    sac, wl = solve_curves(params, options)
     stations = build_stations(params, sac, wl, options)
     fits = fit_stations(stations, options)
     surface, v = loft(fits, options.loft_degree)
@@ -178,12 +202,11 @@ def stage_message(hull: Hull, options: DesignOptions, code: int) -> str:
 
         return explain_sac(hull.curve_params, options)
     if code == STATUS.waterline_infeasible:
-        from ._curves import ordinate_at_x
-        from ._fair import _station_xi, explain_waterline
+        from ._fair import explain_waterline
 
-        x = hull.curve_params.lwl * np.asarray(_station_xi(options))
-        area = np.asarray(ordinate_at_x(hull.sac, x))
-        return explain_waterline(hull.curve_params, area, options)
+        area = np.asarray(station_areas(hull.curve_params, hull.sac, options))
+        return (explain_waterline(hull.curve_params, area, options) + "; nor do a SAC and a waterline "
+                "solved together keep every station buildable with one widest point")
     if code == STATUS.station_infeasible:
         from ._rules import station_problem_lines
 

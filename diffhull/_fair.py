@@ -43,6 +43,7 @@ _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL 
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
 _CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, 4× the rows'
 _MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
+_JOINT_PASSES = 6  # relinearisations of the joint SAC and waterline's station condition
 
 
 @functools.lru_cache(maxsize=16)
@@ -316,6 +317,93 @@ def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
     c, ok, _ = solve_qp(QP(H, A, b, *unit_rows(G, h)))
     realistic = ok & _realistic_shape(c, knots, tau)
     return _exact_ends(c * scale, p.sac_area_aft, p.sac_area_fore), ok, realistic
+
+
+def _joint_station_rows(p: HullParameters, b0, options: DesignOptions, s_sac, s_wl):
+    """Eq. (17)'s station condition as rows ``G z ≤ h`` on the joint ordinates z = (ĉ_SAC,
+    ĉ_WL) at the interior stations: q_min ≤ q ≤ q_max is (1 + q)·S ≶ 2q·T_n·b − (q − 1)·k·b²
+    (S the SAC's ordinate, b the waterline's), whose right side, concave in b, enters as its
+    tangent at ``b0`` (exact where k = 0; for q_min on the safe side); and T_n > k·b with
+    `_HEAD_MARGIN`."""
+    n = options.curve_ctrl
+    rows = _rows(_static(n)[0], _station_xi(options))
+    _, tn, k, _, _, _ = station_geometry(p, jnp.asarray(_station_xi(options)))
+    zero = jnp.zeros_like(rows)
+
+    def q_row(q, sign):
+        slope = 2 * (q * tn - (q - 1) * k * b0)
+        G = sign * jnp.concatenate([(1 + q) * s_sac * rows, -slope[:, None] * s_wl * rows], axis=1)
+        return G, sign * (q - 1) * k * b0**2
+
+    q_min, q_max = options.station_q
+    (g_hi, h_hi), (g_lo, h_lo) = q_row(q_max, 1.0), q_row(q_min, -1.0)
+    g_head = jnp.concatenate([zero, k[:, None] * s_wl * rows], axis=1)
+    return jnp.concatenate([g_hi, g_lo, g_head]), jnp.concatenate([h_hi, h_lo, (1 - _HEAD_MARGIN) * tn])
+
+
+def _joint_qps(p: HullParameters, b0, options: DesignOptions):
+    """The SAC and the waterline as one QP on z = (ĉ_SAC, ĉ_WL): both curves' equalities,
+    the SAC's shape rows, y ≥ 0 for the waterline, `_joint_station_rows` about ``b0``; stacked
+    like `_waterline_qps` (without and with the waterline's one-maximum rows for each
+    candidate of `_WIDEST`). Returns ``((H, A, b, G, h), (s_sac, s_wl))``."""
+    n = options.curve_ctrl
+    knots, _, _, _, gram = _static(n)
+    a_s, b_s, s_sac = _sac_equalities(p, options)
+    a_w, b_w, s_wl = _waterline_equalities(p, options)
+    (a_s, b_s), (a_w, b_w) = unit_rows(a_s, b_s), unit_rows(a_w, b_w)
+    Hn = gram / np.max(np.abs(gram))
+    H = jnp.asarray(np.block([[Hn, np.zeros_like(Hn)], [np.zeros_like(Hn), Hn]]))
+    A = jnp.block([[a_s, jnp.zeros_like(a_s)], [jnp.zeros_like(a_w), a_w]])
+    b = jnp.concatenate([b_s, b_w])
+    g_sac = _shape_rows(knots, p.x_max / p.lwl)
+    g_st, h_st = _joint_station_rows(p, b0, options, s_sac, s_wl)
+    tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
+    base_G = jnp.concatenate([
+        jnp.concatenate([g_sac, jnp.zeros_like(g_sac)], axis=1),
+        jnp.concatenate([jnp.zeros((tp.size, n)), -_rows(knots, tp)], axis=1),
+        g_st,
+    ])
+    base_h = jnp.concatenate([jnp.zeros(g_sac.shape[0] + tp.size), h_st])
+    split_rows = jnp.stack([jnp.zeros((2 * _SIDE, n))]
+                           + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
+    split_rows = jnp.concatenate([jnp.zeros_like(split_rows), split_rows], axis=2)
+    G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(split_rows)
+    h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
+    G, h = jax.vmap(lambda g: unit_rows(g, h))(G)
+    return (H, A, b, G, h), (s_sac, s_wl)
+
+
+def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
+    """The fairest SAC and waterline together (`_joint_qps`), for designs where the waterline
+    fitted to the SAC alone cannot keep every station buildable. The station condition is
+    linearised about the half-breadths ``b0`` to choose the waterline's widest-point
+    candidate, then about each solution's own half-breadths, `_JOINT_PASSES` times: at a
+    fixed point the linearised KKT conditions are the exact ones. ``ok`` requires the last
+    pass to move the station half-breadths by < 1e-9 of the largest. Returns ``((c_sac,
+    c_wl), ok, sac_realistic, wl_realistic)``."""
+    n = options.curve_ctrl
+    knots = _static(n)[0]
+    rows = _rows(knots, _station_xi(options))
+    (H, A, b, G, h), (_, s_wl) = _joint_qps(p, b0, options)
+    cs, oks, energies = jax.vmap(lambda g, hh: solve_qp(QP(H, A, b, g, hh)))(G, h)
+    good = oks & jax.vmap(lambda c: _one_widest(c[n:], knots))(cs)
+    best = jnp.argmin(jnp.where(good, energies, jnp.inf))
+
+    def relinearise(_, carry):
+        c, _, _ = carry
+        b_lin = s_wl * (rows @ c[n:])
+        (H, A, b, G, h), _ = _joint_qps(p, b_lin, options)
+        c, ok, _ = solve_qp(QP(H, A, b, G[best], h[best]))
+        return c, ok, b_lin
+
+    c, ok, b_lin = jax.lax.fori_loop(0, _JOINT_PASSES, relinearise, (cs[best], good[best], b0))
+    b_end = jax.lax.stop_gradient(s_wl * (rows @ c[n:]))
+    settled = jnp.max(jnp.abs(b_end - jax.lax.stop_gradient(b_lin))) <= 1e-9 * jnp.max(jnp.abs(b_end))
+    ok = ok & good[best] & settled
+    s_sac = _sac_equalities(p, options)[2]
+    c_sac = _exact_ends(c[:n] * s_sac, p.sac_area_aft, p.sac_area_fore)
+    c_wl = _exact_ends(c[n:] * s_wl, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
+    return (c_sac, c_wl), ok, ok & _realistic_shape(c[:n], knots, p.x_max / p.lwl), ok & _one_widest(c[n:], knots)
 
 
 def _exact_ends(c, aft, fore):

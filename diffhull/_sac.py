@@ -79,9 +79,15 @@ def solve_sac(p: HullParameters, options: DesignOptions) -> SAC:
 
 
 def _fair_sac(p: HullParameters, options: DesignOptions) -> SAC:
-    from ._fair import FAIR_DEGREE, fair_curve, fair_sac_ordinates
+    from ._fair import fair_sac_ordinates
 
-    c, ok, realistic = fair_sac_ordinates(p, options)
+    return fair_sac(p, options, *fair_sac_ordinates(p, options))
+
+
+def fair_sac(p: HullParameters, options: DesignOptions, c, ok, realistic) -> SAC:
+    """The fair SAC of area ordinates ``c`` (``ok`` and ``realistic`` from its QP)."""
+    from ._fair import FAIR_DEGREE, fair_curve
+
     cp, knots, r, converged = fair_curve(c, ok, p, options, _residual_of)
     return SAC(cp, r, realistic & converged, converged, jnp.asarray(jnp.nan), knots, FAIR_DEGREE)
 

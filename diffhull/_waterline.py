@@ -8,7 +8,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from ._bspline import basis
-from ._curves import area_and_moment, solve_realistic
+from ._curves import area_and_moment, ordinate_at_x, solve_realistic
 from ._params import DesignOptions, HullParameters
 
 WL_DEGREE = 3
@@ -84,11 +84,22 @@ def solve_waterline(p: HullParameters, options: DesignOptions, sac=None) -> Wate
 
 
 def _fair_waterline(p: HullParameters, sac, options: DesignOptions) -> Waterline:
-    from ._curves import ordinate_at_x
-    from ._fair import FAIR_DEGREE, _station_xi, fair_curve, fair_waterline_ordinates
+    from ._fair import fair_waterline_ordinates
 
-    x = p.lwl * jnp.asarray(_station_xi(options))
-    area = ordinate_at_x(sac, x)
-    c, ok, realistic, possible = fair_waterline_ordinates(p, area, options)
+    return fair_waterline(p, options, *fair_waterline_ordinates(p, station_areas(p, sac, options), options))
+
+
+def station_areas(p: HullParameters, sac, options: DesignOptions) -> Float[Array, " n"]:
+    """The SAC's sectional areas at the interior stations."""
+    from ._fair import _station_xi
+
+    return ordinate_at_x(sac, p.lwl * jnp.asarray(_station_xi(options)))
+
+
+def fair_waterline(p: HullParameters, options: DesignOptions, c, ok, realistic, possible) -> Waterline:
+    """The fair waterline of half-breadth ordinates ``c`` (``ok`` and ``realistic`` from its
+    QP; ``possible``: whether each station has a buildable half-breadth)."""
+    from ._fair import FAIR_DEGREE, fair_curve
+
     cp, knots, r, converged = fair_curve(c, ok, p, options, _residual_of)
     return Waterline(cp, r, realistic & converged, converged & jnp.all(possible), jnp.asarray(jnp.nan), knots, FAIR_DEGREE)

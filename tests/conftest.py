@@ -111,6 +111,15 @@ def perturbed(params: dh.HullParameters, rng: np.random.Generator, rel: float) -
     return dataclasses.replace(params, **changes)
 
 
+def fuller_preset(name: str) -> dh.HullParameters:
+    """A preset with 10 % more displacement (the sailing ship also 5 % less draught): under
+    curves='fair' the waterline for the SAC alone leaves a station unbuildable, and the SAC
+    and waterline are solved together."""
+    p = getattr(dh.presets, name)()
+    draught = float(p.draught) * (0.95 if name == "sailing_ship" else 1.0)
+    return dataclasses.replace(p, displacement=1.1 * float(p.displacement), draught=draught)
+
+
 def steep_deck_patrol_boat() -> dh.HullParameters:
     """The patrol boat with a 75° deck angle over a deckline 1.3× wider: the waterline and
     deck tangents of many stations do not meet between C1 and C2. The preset's profile

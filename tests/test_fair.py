@@ -7,13 +7,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import steep_deck_patrol_boat
+from conftest import fuller_preset, steep_deck_patrol_boat
 from scipy.integrate import quad
 from scipy.interpolate import BSpline
 from scipy.optimize import LinearConstraint, minimize, nnls
 
 import diffhull as dh
 from diffhull import _qp
+from diffhull._design import solve_curves
 from diffhull._sac import solve_sac
 from diffhull._stations import build_stations
 from diffhull._waterline import solve_waterline
@@ -21,8 +22,11 @@ from diffhull._waterline import solve_waterline
 FAIR = dh.DesignOptions(curves="fair")
 
 
+_curves = eqx.filter_jit(solve_curves)
+
+
 @eqx.filter_jit
-def _curves(p, options):
+def _sac_then_waterline(p, options):
     sac = solve_sac(p, options)
     return sac, solve_waterline(p, options, sac=sac)
 
@@ -35,9 +39,12 @@ def _explicit(curve, lwl):
     return BSpline(np.asarray(curve.knots) * lwl, np.asarray(curve.control_points[:, 1]), 3)
 
 
-@pytest.fixture(scope="module", params=["patrol_boat", "sailing_ship"])
+@pytest.fixture(scope="module", params=["patrol_boat", "sailing_ship", "fuller patrol_boat", "fuller sailing_ship"])
 def preset_curves(request):
-    p = getattr(dh.presets, request.param)()
+    """The presets' fair curves, and those of `conftest.fuller_preset`'s variants (the SAC
+    and waterline solved together)."""
+    name = request.param.split()[-1]
+    p = fuller_preset(name) if request.param.startswith("fuller") else getattr(dh.presets, name)()
     return p, *_curves(p, FAIR)
 
 
@@ -212,6 +219,16 @@ def test_fair_conflict_is_a_named_design_error():
     assert int(hull.status) == dh.STATUS.sac_infeasible
 
 
+def test_fair_waterline_conflict_is_a_named_design_error():
+    """10 % less draught on the patrol boat: no waterline keeps every station buildable, for
+    the SAC alone nor with both curves solved together; the error names the station with no
+    buildable half-breadth for the SAC's area there."""
+    p = dataclasses.replace(dh.presets.patrol_boat(), draught=0.9 * 0.89)
+    with pytest.raises(dh.WaterlineError, match=r"no waterline half-breadth makes these stations buildable "
+                       r".*: x=[0-9.]+ m \(S=[0-9.]+ m\^2\).*solved together"):
+        dh.design(p, FAIR)
+
+
 def test_fair_options_are_checked():
     with pytest.raises(ValueError, match="options.curves='smooth'"):
         dh.DesignOptions(curves="smooth")
@@ -235,11 +252,27 @@ def test_fair_waterline_is_not_bound_by_the_paper_bezier_awp_rule():
         dh.parse_params(dh.params_toml(q, dh.DesignOptions()))
 
 
-def test_fair_presets_keep_quadratic_stations(preset_curves):
+@pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
+def test_fair_presets_keep_quadratic_stations(preset):
     """The fair waterline first keeps every station's above-water tangents meeting: a
     quadratic Bézier above water at every station of both presets."""
-    p, sac, wl = preset_curves
+    p = getattr(dh.presets, preset)()
+    sac, wl = _curves(p, FAIR)
     assert not bool(np.any(np.asarray(_stations(p, sac, wl, FAIR).cubic_above)))
+
+
+@pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
+def test_fair_curves_together_where_the_sac_alone_leaves_no_waterline(preset):
+    """With 10 % more displacement no waterline for the SAC alone keeps every station
+    buildable; the curves solved together do, and give a hull (the curves' constraints and
+    stations are checked on them by the tests over ``preset_curves``)."""
+    p = fuller_preset(preset)
+    sac, wl = _sac_then_waterline(p, FAIR)
+    assert bool(sac.realistic) and not bool(wl.realistic & wl.converged)
+    sac_j, wl_j = _curves(p, FAIR)
+    assert bool(sac_j.realistic) and bool(wl_j.realistic) and bool(wl_j.converged)
+    assert np.max(np.abs(np.asarray(sac_j.control_points - sac.control_points))) > 1e-3
+    assert int(dh.design(p, FAIR, throw=False).status) in (dh.STATUS.successful, dh.STATUS.fit_tolerance)
 
 
 def test_fair_waterline_drops_the_tangent_bound_where_no_waterline_meets_it():

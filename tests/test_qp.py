@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import diffhull as dh
-from diffhull import _fair, _qp
+from diffhull import _qp
+from diffhull._design import solve_curves
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -42,12 +43,9 @@ def test_batched_fair_curves_call_no_lapack():
     opts = dh.DesignOptions(curves="fair")
     p = dh.presets.patrol_boat()
     batch = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), p)
-    knots = _fair._static(opts.curve_ctrl)[0]
-    rows = _fair._rows(knots, _fair._station_xi(opts))
 
-    def curves(q):
-        c, _, _ = _fair.fair_sac_ordinates(q, opts)
-        return _fair.fair_waterline_ordinates(q, rows @ c, opts)[0]
+    def curves(q):  # the SAC, the waterline for it, and both solved together (lax.cond)
+        return solve_curves(q, opts)[1].control_points
 
     text = jax.jit(jax.vmap(curves)).lower(batch).as_text()
     assert "custom_call" not in text and "lapack" not in text.lower()

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import perturbed
+from conftest import fuller_preset, perturbed
 from scipy.interpolate import BSpline
 
 import diffhull as dh
@@ -170,11 +170,16 @@ def test_closed_stem_is_feasible_whatever_the_rounding(sailing_hull):
 FAIR = dh.DesignOptions(curves="fair")
 
 
-@pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
+@pytest.mark.parametrize("preset", [
+    "patrol_boat", "sailing_ship", "fuller sailing_ship",
+    pytest.param("fuller patrol_boat", marks=pytest.mark.slow),  # the reference's joint QPs: 40 s
+])
 def test_reference_agrees_on_fair_curves(preset):
     """curves='fair': the reference's SLSQP + active-set KKT and brentq station bounds give
-    the same SAC and waterline, stations and fits."""
-    p = getattr(dh.presets, preset)()
+    the same SAC and waterline, stations and fits; for `conftest.fuller_preset`'s variants
+    also its SAC and waterline solved together (`benchmarks.reference.fair.fair_joint`)."""
+    name = preset.split()[-1]
+    p = fuller_preset(name) if preset.startswith("fuller") else getattr(dh.presets, name)()
     hull = dh.design(p, FAIR, throw=False)
     ref = reference_design(p, FAIR)
     assert ref["sac"]["converged"] and ref["waterline"]["converged"]

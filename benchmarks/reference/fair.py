@@ -206,3 +206,82 @@ def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b,
                 best = (ci @ gram @ ci, ci)
     ok = best is not None
     return (best[1] if ok else ci), ok and bool(np.all(possible))
+
+
+def fair_joint(p, n, n_stations, q_range, profile):
+    """The SAC and waterline solved together (where the waterline for the SAC alone cannot
+    keep every station buildable): both curves' equalities and shape rows, y ≥ 0 for the
+    waterline, T_n > k·b, and Eq. (17)'s q in ``q_range`` as the exact quadratic constraints
+    (1 + q)·S ≶ 2q·T_n·b − (q − 1)·k·b²; the fairest pair with one widest point over the
+    same candidates. SLSQP, then Newton on the KKT system of its active set (added and dropped
+    until feasible with multipliers ≥ 0). Returns ``(sac_cp, wl_cp, ok)``."""
+    knots, greville, _, _, gram = _static(n)
+    L = p.lwl
+    s_sac, s_wl = p.displacement / L, p.awp / (2 * L)
+    a_s, b_s = _equalities(n, L, p.sac_area_aft, p.sac_area_fore, np.tan(np.radians(p.sac_angle_aft)),
+                           -np.tan(np.radians(p.sac_angle_fore)), p.displacement, p.displacement * p.lcb, s_sac)
+    tau = p.x_max / L
+    a_s = np.concatenate([a_s, _basis(knots, np.array([tau]), 1)])
+    b_s = np.concatenate([b_s, [0.0]])
+    a_w, b_w = _equalities(n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore, np.tan(np.radians(p.wl_angle_aft)),
+                           -np.tan(np.radians(p.wl_angle_fore)), 0.5 * p.awp, 0.5 * p.awp * p.lcf, s_wl)
+    (a_s, b_s), (a_w, b_w) = _unit(a_s, b_s), _unit(a_w, b_w)
+    zero = np.zeros_like
+    A = np.block([[a_s, zero(a_s)], [zero(a_w), a_w]])
+    b = np.concatenate([b_s, b_w])
+    H = np.block([[gram, zero(gram)], [zero(gram), gram]]) / np.max(np.abs(gram))
+    xi = np.linspace(0, 1, n_stations)[1:-1]
+    R = _basis(knots, xi)
+    k = np.tan(np.radians(profile("deadrise_angle", xi)))
+    tn = p.draught - profile("centreline", xi)
+    tp = np.linspace(0, 1, SAMPLES + 1)
+    g_sac = _shape_rows(knots, tau)
+    lin_G = np.block([[g_sac, zero(g_sac)], [np.zeros((tp.size, n)), -_basis(knots, tp)],
+                      [np.zeros((xi.size, n)), k[:, None] * s_wl * R]])
+    lin_h = np.concatenate([np.zeros(g_sac.shape[0] + tp.size), (1 - HEAD_MARGIN) * tn])
+    q_min, q_max = q_range
+    sign = np.concatenate([np.ones(xi.size), -np.ones(xi.size)])
+    qq = np.concatenate([np.full(xi.size, q_max), np.full(xi.size, q_min)])
+    kk, tt, RR = np.tile(k, 2), np.tile(tn, 2), np.vstack([R, R])
+
+    def station_rows(b0):
+        """The station constraints with their right side's tangent at half-breadths ``b0``."""
+        bb = np.tile(b0, 2)
+        G = sign[:, None] * np.hstack([((1 + qq) * s_sac)[:, None] * RR,
+                                       ((-2 * qq * tt + 2 * (qq - 1) * kk * bb) * s_wl)[:, None] * RR])
+        return G, sign * (qq - 1) * kk * bb**2
+
+    def exact(z):
+        S, bb = s_sac * RR @ z[:n], s_wl * RR @ z[n:]
+        return sign * ((1 + qq) * S - 2 * qq * tt * bb + (qq - 1) * kk * bb**2) / (tt * s_wl + s_sac)
+
+    def solve(G, h):
+        b0 = np.zeros(xi.size)
+        for _ in range(50):
+            g_st, h_st = station_rows(b0)
+            z, ok = _qp(H, A, b, *_unit(np.vstack([G, g_st]), np.concatenate([h, h_st])))
+            b1 = s_wl * R @ z[n:]
+            if not ok or np.max(np.abs(b1 - b0)) <= 1e-12 * np.max(np.abs(b1)):
+                break
+            b0 = b1
+        return z, ok and np.max(exact(z)) <= 1e-9
+
+    tt_grid = np.linspace(0, 1, 8 * SIDE + 1)
+    split_free = np.zeros((0, 2 * n))
+    best = None
+    for ts in [None, *WIDEST]:
+        extra = split_free if ts is None else np.hstack(
+            [np.zeros((2 * SIDE, n)), _unit(_shape_rows(knots, ts)[SAMPLES + 1:], np.zeros(2 * SIDE))[0]])
+        G, h = _unit(np.vstack([lin_G, extra]), np.concatenate([lin_h, np.zeros(extra.shape[0])]))
+        z, ok = solve(G, h)
+        cw = z[n:]
+        if ok and _one_maximum(cw, knots, tt_grid[np.argmax(_basis(knots, tt_grid) @ cw)]) and _one_maximum(z[:n], knots, tau):
+            if best is None or z @ H @ z < best[0]:
+                best = (z @ H @ z, z)
+    if best is None:
+        return None, None, False
+    z = best[1]
+    c_sac, c_wl = z[:n] * s_sac, z[n:] * s_wl
+    c_sac[0], c_sac[-1] = p.sac_area_aft, p.sac_area_fore
+    c_wl[0], c_wl[-1] = p.wl_halfbreadth_aft, p.wl_halfbreadth_fore
+    return np.stack([L * greville, c_sac], -1), np.stack([L * greville, c_wl], -1), True

@@ -646,6 +646,10 @@ def fair_curves(p: RefParams, opts: RefOptions):
         return profile_eval(*p.profiles[name], x)
 
     wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, profile)
+    if sac_ok and not wl_ok:  # the waterline for this SAC leaves a station unbuildable: both together
+        sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, profile)
+        if ok:
+            sac_cp, wl_cp, wl_ok = sac_j, wl_j, True
     sac = {"control_points": sac_cp, "converged": sac_ok, "realistic": sac_ok, "knots": knots}
     wl = {"control_points": wl_cp, "converged": wl_ok, "realistic": wl_ok, "knots": knots}
     return sac, wl
