@@ -43,7 +43,7 @@ _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL 
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
 _CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, 4× the rows'
 _MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
-_JOINT_PASSES = 6  # relinearisations of the joint SAC and waterline's station condition
+_JOINT_PASSES = 12  # relinearisations of the joint SAC and waterline's station condition
 
 
 @functools.lru_cache(maxsize=16)
