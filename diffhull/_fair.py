@@ -14,6 +14,8 @@ conditions as linear inequalities sampled along x:
   tangents meeting; 2 % margins); one widest point: the fairest of the optimum without
   that condition and those with y' ≥ 0 before x_w and ≤ 0 after (x_w on a grid of
   candidates) that has one.
+- Both together (`joint_ordinates`), where no such waterline exists for the SAC's areas:
+  the station condition couples each station's area and half-breadth.
 
 Each problem is a small convex QP (`diffhull._qp`). A Mehrotra primal–dual interior point
 in the null space of the equalities finds its active set; the KKT system of the equalities
