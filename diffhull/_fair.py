@@ -242,12 +242,17 @@ def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):
     finite_hi = jnp.isfinite(hi)
     base_G = jnp.concatenate([-_rows(knots, tp), -rows_st, rows_st * finite_hi[:, None]])
     base_h = jnp.concatenate([jnp.zeros(tp.shape), -lo / scale, jnp.where(finite_hi, hi, 0.0) / scale])
-    split_rows = jnp.stack([jnp.zeros((2 * _SIDE, n))]
-                           + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
-    G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(split_rows)
+    G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(_widest_rows(knots, n))
     h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
     G, h = jax.vmap(lambda g: unit_rows(g, h))(G)
     return (H, A, b, G, h), scale
+
+
+def _widest_rows(knots, n: int):
+    """The waterline's one-maximum rows for each candidate of `_WIDEST`, after a block of
+    zero rows (no such condition), stacked: shape (1 + len(_WIDEST), 2·_SIDE, n)."""
+    return jnp.stack([jnp.zeros((2 * _SIDE, n))]
+                     + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
 
 
 def _one_widest(c, knots):
@@ -366,8 +371,7 @@ def _joint_qps(p: HullParameters, b0, options: DesignOptions):
         g_st,
     ])
     base_h = jnp.concatenate([jnp.zeros(g_sac.shape[0] + tp.size), h_st])
-    split_rows = jnp.stack([jnp.zeros((2 * _SIDE, n))]
-                           + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
+    split_rows = _widest_rows(knots, n)
     split_rows = jnp.concatenate([jnp.zeros_like(split_rows), split_rows], axis=2)
     G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(split_rows)
     h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
@@ -386,7 +390,7 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     n = options.curve_ctrl
     knots = _static(n)[0]
     rows = _rows(knots, _station_xi(options))
-    (H, A, b, G, h), (_, s_wl) = _joint_qps(p, b0, options)
+    (H, A, b, G, h), (s_sac, s_wl) = _joint_qps(p, b0, options)
     cs, oks, energies = jax.vmap(lambda g, hh: solve_qp(QP(H, A, b, g, hh)))(G, h)
     good = oks & jax.vmap(lambda c: _one_widest(c[n:], knots))(cs)
     best = jnp.argmin(jnp.where(good, energies, jnp.inf))
@@ -402,7 +406,6 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     b_end = jax.lax.stop_gradient(s_wl * (rows @ c[n:]))
     settled = jnp.max(jnp.abs(b_end - jax.lax.stop_gradient(b_lin))) <= 1e-9 * jnp.max(jnp.abs(b_end))
     ok = ok & good[best] & settled
-    s_sac = _sac_equalities(p, options)[2]
     c_sac = _exact_ends(c[:n] * s_sac, p.sac_area_aft, p.sac_area_fore)
     c_wl = _exact_ends(c[n:] * s_wl, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
     return (c_sac, c_wl), ok, ok & _realistic_shape(c[:n], knots, p.x_max / p.lwl), ok & _one_widest(c[n:], knots)
