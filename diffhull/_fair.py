@@ -330,11 +330,11 @@ def _joint_station_rows(p: HullParameters, b0, options: DesignOptions, s_sac, s_
     """Eq. (17)'s station condition as rows ``G z ≤ h`` on the joint ordinates z = (ĉ_SAC,
     ĉ_WL) at the interior stations: q_min ≤ q ≤ q_max is (1 + q)·S ≶ 2q·T_n·b − (q − 1)·k·b²
     (S the SAC's ordinate, b the waterline's), whose right side, concave in b, enters as its
-    tangent at ``b0`` (exact where k = 0; for q_min on the safe side); and T_n > k·b with
-    `_HEAD_MARGIN`."""
+    tangent at ``b0`` (exact where k = 0; for q_min on the safe side); T_n > k·b with
+    `_HEAD_MARGIN`; and b no wider than the deckline."""
     n = options.curve_ctrl
     rows = _rows(_static(n)[0], _station_xi(options))
-    _, tn, k, _, _, _ = station_geometry(p, jnp.asarray(_station_xi(options)))
+    _, tn, k, yd, _, _ = station_geometry(p, jnp.asarray(_station_xi(options)))
     zero = jnp.zeros_like(rows)
 
     def q_row(q, sign):
@@ -345,7 +345,9 @@ def _joint_station_rows(p: HullParameters, b0, options: DesignOptions, s_sac, s_
     q_min, q_max = options.station_q
     (g_hi, h_hi), (g_lo, h_lo) = q_row(q_max, 1.0), q_row(q_min, -1.0)
     g_head = jnp.concatenate([zero, k[:, None] * s_wl * rows], axis=1)
-    return jnp.concatenate([g_hi, g_lo, g_head]), jnp.concatenate([h_hi, h_lo, (1 - _HEAD_MARGIN) * tn])
+    g_deck = jnp.concatenate([zero, s_wl * rows], axis=1)
+    return (jnp.concatenate([g_hi, g_lo, g_head, g_deck]),
+            jnp.concatenate([h_hi, h_lo, (1 - _HEAD_MARGIN) * tn, yd]))
 
 
 def _joint_qps(p: HullParameters, b0, options: DesignOptions):

@@ -211,10 +211,12 @@ def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b,
 def fair_joint(p, n, n_stations, q_range, profile):
     """The SAC and waterline solved together (where the waterline for the SAC alone cannot
     keep every station buildable): both curves' equalities and shape rows, y ≥ 0 for the
-    waterline, T_n > k·b, and Eq. (17)'s q in ``q_range`` as the exact quadratic constraints
+    waterline, T_n > k·b, b no wider than the deckline, and Eq. (17)'s q in ``q_range``,
     (1 + q)·S ≶ 2q·T_n·b − (q − 1)·k·b²; the fairest pair with one widest point over the
-    same candidates. SLSQP, then Newton on the KKT system of its active set (added and dropped
-    until feasible with multipliers ≥ 0). Returns ``(sac_cp, wl_cp, ok)``."""
+    same candidates. Each candidate: `_qp` with the concave right side replaced by its
+    tangent at the previous solution's half-breadths (from b = 0) until they stop moving,
+    where the KKT conditions are the exact ones; the exact constraints checked at the end.
+    Returns ``(sac_cp, wl_cp, ok)``."""
     knots, greville, _, _, gram = _static(n)
     L = p.lwl
     s_sac, s_wl = p.displacement / L, p.awp / (2 * L)
@@ -237,8 +239,9 @@ def fair_joint(p, n, n_stations, q_range, profile):
     tp = np.linspace(0, 1, SAMPLES + 1)
     g_sac = _shape_rows(knots, tau)
     lin_G = np.block([[g_sac, zero(g_sac)], [np.zeros((tp.size, n)), -_basis(knots, tp)],
-                      [np.zeros((xi.size, n)), k[:, None] * s_wl * R]])
-    lin_h = np.concatenate([np.zeros(g_sac.shape[0] + tp.size), (1 - HEAD_MARGIN) * tn])
+                      [np.zeros((xi.size, n)), k[:, None] * s_wl * R], [np.zeros((xi.size, n)), s_wl * R]])
+    lin_h = np.concatenate([np.zeros(g_sac.shape[0] + tp.size), (1 - HEAD_MARGIN) * tn,
+                            profile("deckline_halfbreadth", xi)])
     q_min, q_max = q_range
     sign = np.concatenate([np.ones(xi.size), -np.ones(xi.size)])
     qq = np.concatenate([np.full(xi.size, q_max), np.full(xi.size, q_min)])
