@@ -10,10 +10,10 @@ conditions as linear inequalities sampled along x:
 - SAC (solved first): y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL).
 - Waterline: y ≥ 0; at every interior station, the half-breadth bounds of
   `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
-  ``options.station_q``, T_n > k·b and, where the waterline allows it, the above-water
-  tangents meeting; 2 % margins); one widest point: the fairest of the optimum without
-  that condition and those with y' ≥ 0 before x_w and ≤ 0 after (x_w on a grid of
-  candidates) that has one.
+  ``options.station_q``, T_n > k·b with a 2 % margin and, where the waterline allows it,
+  the above-water tangents meeting well between C1 and C2); one widest point: the fairest
+  of the optimum without that condition and those with y' ≥ 0 before x_w and ≤ 0 after
+  (x_w on a grid of candidates) that has one.
 - Both together (`joint_ordinates`), where no such waterline exists for the SAC's areas:
   the station condition couples each station's area and half-breadth.
 
@@ -36,7 +36,7 @@ from jaxtyping import Array, Float
 from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions, HullParameters
 from ._qp import QP, solve_qp, unit_rows
-from ._stations import q_terms, station_geometry
+from ._stations import above_water_legs, q_terms, station_geometry
 
 FAIR_DEGREE = 3
 _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
@@ -44,7 +44,7 @@ _SIDE = 40  # monotonicity samples on each side of the widest point
 _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
 _CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, 4× the rows'
-_MEET_MARGIN = 0.02  # the waterline tangent's slope ≤ (1 − margin)·the chord's to the deck
+_LEG = (0.35, 0.15)  # least legs of a station's above-water Bézier from C1 and from C2 / chord C1C2
 _JOINT_PASSES = 12  # relinearisations of the joint SAC and waterline's station condition
 
 
@@ -177,39 +177,62 @@ def _bisect_decreasing(phi, lo, hi, iterations: int = 60):
 def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet: bool = True):
     """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
-    ``options.station_q`` and T_n > k·b; with ``meet``, also the above-water tangents
-    meeting between C1 and C2, so that the station is a quadratic Bézier above water (the
-    waterline tangent's slope m₁ below the chord's; the deck tangent line crossing the
-    waterplane outboard of b); each with a 2 % margin. Returns ``(lo, hi, possible)``:
-    ``possible`` is False where no breadth satisfies them all.
+    ``options.station_q`` and T_n > k·b (2 % margin); with ``meet``, also the above-water
+    tangents meeting between C1 and C2 with the quadratic Bézier's legs from C1 and from C2
+    at least `_LEG` of the chord C1C2 (`diffhull._stations.above_water_legs`), so that no
+    station turns sharply at the waterline or the deck (a turn the station fit cannot
+    follow). Returns ``(lo, hi, possible)``: ``possible`` is False where no breadth
+    satisfies them all.
 
-    q(b) and m₁(b)·(y_d − b) decrease with b, so ``lo`` and the q = q_min bound are one
-    bisection each. Derivatives: one Newton step from the gradient-stopped bisection root
-    (the implicit-function derivative) where the root is interior."""
+    Below the breadth of q = q_min, q(b) and the deck-side leg's shortfall decrease with b
+    and the waterline-side leg decreases, so each bound is one bisection there. Derivatives: one Newton step from the
+    gradient-stopped bisection root (the implicit-function derivative) where the root is
+    interior."""
     _, tn, k, yd, zd, delta = station_geometry(p, jnp.asarray(_station_xi(options)))
     q_min, q_max = options.station_q
-    cz = zd - p.draught
 
     def q_of(b, S, k, tn):
         num, den = q_terms(S, b, k, tn)
         return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
 
-    def phi(b, S, k, tn, yd, cz):
+    def legs(b, S, k, tn, yd, zd, delta):
+        """``(f1, f2)``: the legs from C1 and from C2 over the chord, less `_LEG`, each
+        times the sine between the tangents: sin(δ − φ) − _LEG[0]·sin(δ − θ) and
+        sin(φ − θ) − _LEG[1]·sin(δ − θ) (θ, φ the C1 tangent's and the chord's angles), so
+        no pole where the tangents are parallel; f1 decreases and f2 increases with b."""
+        q = q_of(b, S, k, tn)
+        finite = jnp.isfinite(q)
+        _, _, d1, d2, chord, *_ = above_water_legs(
+            b, jnp.where(finite, q, 1.0), k, tn - k * b, yd, zd, p.draught, delta)
+        length = jnp.linalg.norm(chord, axis=-1)
+        finite = finite & (length > 0)
+        u = chord / jnp.where(finite, length, 1.0)[..., None]
+
+        def cross(a, c):
+            return a[..., 0] * c[..., 1] - a[..., 1] * c[..., 0]
+
+        sine = cross(d1, d2)
+        f1, f2 = cross(u, d2) - _LEG[0] * sine, cross(d1, u) - _LEG[1] * sine
+        return jnp.where(finite, f1, jnp.inf), jnp.where(finite, f2, -jnp.inf)
+
+    def phi(b, S, k, tn, yd, zd, delta):
         q = q_of(b, S, k, tn)
         if not meet:
             return q / q_max - 1.0
-        m1 = k + q * (tn - k * b) / b
-        tangents = m1 * jnp.maximum(yd - b, 0.0) / ((1 - _MEET_MARGIN) * cz) - 1.0
-        return jnp.maximum(q / q_max - 1.0, tangents)
+        return jnp.maximum(q / q_max - 1.0, -legs(b, S, k, tn, yd, zd, delta)[1])
+
+    def psi(b, *args):
+        return legs(b, *args)[0]
 
     hi = jnp.where(k > 0, (1 - _HEAD_MARGIN) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
-    if meet:
-        hi = jnp.minimum(hi, yd - cz * jnp.cos(delta) / jnp.sin(delta) - _MEET_MARGIN * cz)
-    sg = [jax.lax.stop_gradient(v) for v in (area, k, tn, yd, cz)]
+    args = (area, k, tn, yd, zd, delta)
+    sg = [jax.lax.stop_gradient(v) for v in args]
     b_cap = jnp.minimum(jax.lax.stop_gradient(hi), 1e3 * jnp.maximum(jax.lax.stop_gradient(p.lwl), 1.0))
     b_floor = jnp.full_like(b_cap, 1e-9)
     b_qmin = _bisect_decreasing(lambda b: q_of(b, *sg[:3]) - q_min, b_floor, b_cap)
-    lo_root = _bisect_decreasing(lambda b: phi(b, *sg), b_floor, b_cap)
+    # searched below q = q_min only: far outboard of it the legs turn back
+    b_top = jnp.minimum(b_cap, b_qmin)
+    lo_root = _bisect_decreasing(lambda b: phi(b, *sg), b_floor, b_top)
 
     def polish(root, fn, args):
         f, df = jax.jvp(lambda b: fn(b, *args), (root,), (jnp.ones_like(root),))
@@ -217,14 +240,18 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         step = jnp.where(inner, f / jnp.where(inner, df, 1.0), 0.0)
         return root - jnp.where(inner, step - jax.lax.stop_gradient(step), 0.0)
 
-    args = (area, k, tn, yd, cz)
     lo = polish(lo_root, phi, args)
-    b_q = polish(b_qmin, lambda b, S, k, tn, yd, cz: q_of(b, S, k, tn) - q_min, args)
+    b_q = polish(b_qmin, lambda b, S, k, tn, *_: q_of(b, S, k, tn) - q_min, args)
     # a bisection that ends at its cap found no root below it: the bound is the cap itself
     hi = jnp.where(b_qmin < b_cap, jnp.minimum(hi, b_q), hi)
-    lo = jnp.where(lo_root < b_cap, lo, hi)
-    possible = (phi(lo_root, *sg) <= 1e-9) & (lo <= hi)
-    return lo, hi, possible
+    possible = phi(lo_root, *sg) <= 1e-9
+    if meet:
+        # the waterline-side leg shrinks as b grows: b at most where it is _LEG of the chord
+        b_leg = _bisect_decreasing(lambda b: psi(b, *sg), lo_root, b_top)
+        hi = jnp.where(b_leg < b_top, jnp.minimum(hi, polish(b_leg, psi, args)), hi)
+        possible = possible & (psi(lo_root, *sg) >= -1e-9)
+    lo = jnp.where(lo_root < b_top, lo, hi)
+    return lo, hi, possible & (lo <= hi)
 
 
 def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):

@@ -81,6 +81,27 @@ def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
+def above_water_legs(b, q, k, head, yd, zd, draught, delta, degenerate=False):
+    """The tangent lines at the ends of a station's above-water curve: C1 = (b, T) with
+    the tangent of Eq. (17), ∝ (b, k·b + q·(T_n − k·b)) (vertical where ``degenerate``), and
+    C2 = (y_d, z_d) with (cos δ, sin δ). Returns ``(C1, C2, d1, d2, C2 − C1, det_ok, sa,
+    ra)``: unit tangents d1, d2 and the legs of their meeting point,
+    C1 + sa·d1 = C2 − ra·d2 (valid where ``det_ok``, the tangents not parallel)."""
+    c1 = jnp.stack([b, jnp.broadcast_to(draught, jnp.shape(b))], -1)
+    c2 = jnp.stack([yd, zd], -1)
+    d1 = jnp.stack([b, k * b + q * head], -1)
+    d1 = jnp.where(jnp.asarray(degenerate)[..., None], jnp.array([0.0, 1.0]), d1)
+    d1 = d1 / jnp.linalg.norm(d1, axis=-1, keepdims=True)
+    d2 = jnp.stack([jnp.cos(delta), jnp.sin(delta)], -1)
+    chord = c2 - c1
+    det = _cross(d1, d2)
+    det_ok = jnp.abs(det) > 1e-12
+    det_s = jnp.where(det_ok, det, 1.0)
+    sa = _cross(chord, d2) / det_s
+    ra = _cross(d1, chord) / det_s
+    return c1, c2, d1, d2, chord, det_ok, sa, ra
+
+
 def _even_length_params(lin, head, q, n: int, iterations: int = 40):
     """s_j in [0, 1) with ℓ(s_j) = (j/n)·ℓ(1) for ℓ(s) = lin·s + head·s^q (increasing).
 
@@ -142,19 +163,8 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
     y_under = s * b[:, None]
     z_under = zk[:, None] + k[:, None] * y_under + head[:, None] * s_pow
 
-    # above water: tangent at C1 is (1, k + p·q·b^(q−1)) ∝ (b, k·b + q·(T_n − k·b))
-    c1 = jnp.stack([b, jnp.broadcast_to(p.draught, b.shape)], -1)
-    c2 = jnp.stack([yd, zd], -1)
-    d1 = jnp.stack([b, k * b + q * head], -1)
-    d1 = jnp.where(degenerate[:, None], jnp.array([0.0, 1.0]), d1)
-    d1 = d1 / jnp.linalg.norm(d1, axis=-1, keepdims=True)
-    d2 = jnp.stack([jnp.cos(delta), jnp.sin(delta)], -1)
-    chord = c2 - c1
-    det = _cross(d1, d2)
-    det_ok = jnp.abs(det) > 1e-12
-    det_s = jnp.where(det_ok, det, 1.0)
-    sa = _cross(chord, d2) / det_s  # C1 + sa·d1 = C2 − ra·d2
-    ra = _cross(d1, chord) / det_s
+    c1, c2, d1, d2, chord, det_ok, sa, ra = above_water_legs(
+        b, q, k, head, yd, zd, p.draught, delta, degenerate)
     # ra = 0 is a stem whose deck point lies on the C1 tangent (zero deck half-breadth):
     # the Bézier is then the straight segment C1–C2, the limit of ra → 0⁺.
     meet = det_ok & (sa > 0) & (ra >= 0)

@@ -241,7 +241,7 @@ def test_fair_options_are_checked():
 def test_fair_waterline_is_not_bound_by_the_paper_bezier_awp_rule():
     """AWP < 2·lwl·max y_i holds for the paper's Bézier waterline only: with waterline
     angles of 3° the sailing ship is refused for paper curves and builds under fair ones
-    (only the 2 mm fit tolerance is missed, as by the preset itself)."""
+    (only the 2 mm fit tolerance is missed)."""
     q = dataclasses.replace(dh.presets.sailing_ship(), wl_angle_aft=3.0, wl_angle_fore=3.0)
     assert any(pr.parameters[0] == "awp" and "awp = 72.5" in pr.message for pr in dh.check(q))
     problems = dh.check(q, FAIR)
@@ -253,12 +253,24 @@ def test_fair_waterline_is_not_bound_by_the_paper_bezier_awp_rule():
 
 
 @pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
-def test_fair_presets_keep_quadratic_stations(preset):
-    """The fair waterline first keeps every station's above-water tangents meeting: a
-    quadratic Bézier above water at every station of both presets."""
+def test_fair_presets_keep_quadratic_stations_with_legs_and_meet_the_fit_tolerance(preset):
+    """The fair waterline first keeps every station's above-water tangents meeting with
+    both legs of the quadratic Bézier at least their share of the chord (0.35 from the
+    waterline, 0.15 from the deck; measured here on the stations' own control points), so
+    no station turns sharply at the waterline and both presets' fits meet 2 mm with
+    n_ctrl = 9, as their paper-curve fits do."""
     p = getattr(dh.presets, preset)()
     sac, wl = _curves(p, FAIR)
-    assert not bool(np.any(np.asarray(_stations(p, sac, wl, FAIR).cubic_above)))
+    st = _stations(p, sac, wl, FAIR)
+    assert not bool(np.any(np.asarray(st.cubic_above)))
+    inner = slice(1, -1)
+    c1 = np.stack([np.asarray(st.halfbreadth), np.full(st.x.shape, float(p.draught))], -1)[inner]
+    mid, c2 = np.asarray(st.bezier_mid)[inner], np.asarray(st.deck)[inner]
+    chord = np.linalg.norm(c2 - c1, axis=-1)
+    assert np.min(np.linalg.norm(mid - c1, axis=-1) / chord) >= 0.35 - 1e-9
+    assert np.min(np.linalg.norm(c2 - mid, axis=-1) / chord) >= 0.15 - 1e-9
+    hull = dh.design(p, FAIR, throw=False)
+    assert FAIR.n_ctrl == 9 and int(hull.status) == dh.STATUS.successful, float(np.max(hull.fits.max_distance))
 
 
 @pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])

@@ -20,7 +20,8 @@ from .bspline import clamped_uniform_knots
 
 SAMPLES, SIDE = 48, 40
 WIDEST = np.linspace(0.15, 0.85, 15)
-HEAD_MARGIN = MEET_MARGIN = 0.02
+HEAD_MARGIN = 0.02
+LEG = (0.35, 0.15)  # the above-water Bézier's legs from C1 and C2, fractions of the chord
 
 
 def _basis(knots, t, deriv=0):
@@ -113,45 +114,64 @@ def fair_sac(p, n) -> np.ndarray:
 
 def breadth_bounds(p, area, xi, q_range, profile, meet=True):
     """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b and, with
-    ``meet``, the above-water tangents meeting (with the margins of the formulation)."""
+    ``meet``, the above-water tangents meeting at a point whose legs from C1 and C2 are at
+    least LEG of the chord C1C2 (the point found by a 2×2 solve; the feasible interval by a
+    grid over b, its ends by `scipy.optimize.brentq`)."""
     k = np.tan(np.radians(profile("deadrise_angle", xi)))
     tn = p.draught - profile("centreline", xi)
     yd, zd = profile("deckline_halfbreadth", xi), profile("deckline_height", xi)
     delta = np.radians(profile("deck_angle", xi))
-    cz = zd - p.draught
     q_min, q_max = q_range
     lo, hi, ok = [], [], []
     for i in range(xi.size):
-        S, kk, t, y, c = area[i], k[i], tn[i], yd[i], cz[i]
+        S, kk, t = area[i], k[i], tn[i]
+        d2 = np.array([np.cos(delta[i]), np.sin(delta[i])])
+        c2 = np.array([yd[i], zd[i]])
 
         def q(bb):
             den = 2 * t * bb - S - kk * bb**2
             return (S - kk * bb**2) / den if den > 0 else np.inf
 
-        def phi(bb):
-            if not meet:
-                return q(bb) / q_max - 1
-            m1 = kk + q(bb) * (t - kk * bb) / bb
-            return max(q(bb) / q_max - 1, m1 * max(y - bb, 0.0) / ((1 - MEET_MARGIN) * c) - 1)
+        def margin(bb):
+            """≥ 0 where b = bb is allowed (apart from q ≥ q_min and the head bound)."""
+            qq = q(bb)
+            if not np.isfinite(qq):
+                return -1.0
+            m = 1 - qq / q_max
+            if meet:
+                d1 = np.array([bb, kk * bb + qq * (t - kk * bb)])
+                d1 /= np.linalg.norm(d1)
+                chord = c2 - np.array([bb, p.draught])
+                if d1[0] * d2[1] - d1[1] * d2[0] <= 0:
+                    return -1.0
+                sa, ra = np.linalg.solve(np.stack([d1, d2], 1), chord)
+                length = np.linalg.norm(chord)
+                m = min(m, sa / length - LEG[0], ra / length - LEG[1])
+            return m
 
         top = (1 - HEAD_MARGIN) * t / kk if kk > 0 else np.inf
-        if meet:
-            top = min(top, y - c / np.tan(delta[i]) - MEET_MARGIN * c)
         cap = min(top, 1e3 * max(p.lwl, 1.0))
         if q(cap) - q_min < 0:
             top = min(top, scipy.optimize.brentq(lambda bb: q(bb) - q_min, 1e-9, cap, xtol=1e-15, rtol=1e-15))
-        if phi(cap) > 0:
-            lo.append(top)
-            hi.append(top)
+        # q is defined above the smaller root b0 of 2·T_n·b − S − k·b²
+        b0 = S / (2 * t) if kk == 0 else (t - np.sqrt(max(t * t - kk * S, 0.0))) / kk
+        end = min(top, cap)
+        grid = np.linspace(b0 * (1 + 1e-12) + 1e-15, end, 2001)
+        good = np.array([margin(bb) >= 0 for bb in grid])
+        if not good.any():
+            lo.append(end)
+            hi.append(end)
             ok.append(False)
             continue
-        # q is defined above the smaller root b0 of 2·T_n·b − S − k·b² (phi is +inf below)
-        b0 = S / (2 * t) if kk == 0 else (t - np.sqrt(max(t * t - kk * S, 0.0))) / kk
-        a = b0 * (1 + 1e-12) + 1e-15
-        root = a if phi(a) <= 0 else scipy.optimize.brentq(phi, a, cap, xtol=1e-15, rtol=1e-15)
-        lo.append(root)
-        hi.append(top)
-        ok.append(root <= top)
+        first = int(np.argmax(good))
+        last = first + int(np.argmin(good[first:])) - 1 if not good[first:].all() else grid.size - 1
+
+        def edge(j_out, j_in):
+            return scipy.optimize.brentq(margin, grid[j_out], grid[j_in], xtol=1e-15, rtol=1e-15)
+
+        lo.append(grid[first] if first == 0 else edge(first - 1, first))
+        hi.append(top if last == grid.size - 1 else edge(last + 1, last))
+        ok.append(True)
     return np.array(lo), np.array(hi), np.array(ok)
 
 
