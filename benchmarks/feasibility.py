@@ -9,7 +9,8 @@ their status codes are counted.
 
 With ``--curves fair`` the SAC and waterline are the fairness-optimal curves
 (``DesignOptions(curves="fair")``). ``hull_share`` counts a design whose only failure is a
-station missing the fit tolerance as a hull (status 0 or 7); ``checked`` counts the draws
+station missing the fit tolerance as a hull (status 0 or 7), and the hulls' largest sample
+distance of the station fits (percentiles 10, 50, 90); ``checked`` counts the draws
 whose preconditions (`diffhull.check`'s parameter rules, before any design) hold.
 """
 
@@ -50,19 +51,28 @@ def main() -> None:
     ap.add_argument("--curves", choices=("paper", "fair"), default="paper")
     args = ap.parse_args()
     opts = dh.DesignOptions(curves=args.curves)
-    run = jax.jit(jax.vmap(lambda p: dh.design(p, opts, throw=False).status))
+
+    def status_and_fit(p):
+        hull = dh.design(p, opts, throw=False)
+        return hull.status, jnp.max(hull.fits.max_distance)
+
+    run = jax.jit(jax.vmap(status_and_fit))
     result = {}
     for preset in ("patrol_boat", "sailing_ship"):
         base = getattr(dh.presets, preset)()
         rng = np.random.default_rng(args.seed)
         counts = collections.Counter()
         checked = collections.Counter()
+        fit_mm = []
         t0 = time.perf_counter()
         for start in range(0, args.n, args.chunk):
             draws = [sample(base, rng, args.rel) for _ in range(min(args.chunk, args.n - start))]
             batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *draws)
-            codes = [int(s) for s in np.asarray(run(batch))]
+            status, distance = (np.asarray(v) for v in run(batch))
+            codes = [int(s) for s in status]
             counts.update(codes)
+            hull = (status == dh.STATUS.successful) | (status == dh.STATUS.fit_tolerance)
+            fit_mm.extend((1e3 * distance[hull]).tolist())
             for draw, code in zip(draws, codes):
                 if not _parameter_problems(draw):
                     checked[code] += 1
@@ -75,6 +85,8 @@ def main() -> None:
             "hull_share_of_checked": (checked[dh.STATUS.successful] + checked[dh.STATUS.fit_tolerance])
             / max(1, sum(checked.values())),
             "status_counts": {f"{code} {names[code]}": c for code, c in sorted(counts.items())},
+            "hull_fit_distance_mm_p10_p50_p90": [round(float(v), 2) for v in np.percentile(fit_mm, [10, 50, 90])]
+            if fit_mm else None,
             "seconds": round(time.perf_counter() - t0, 1),
         }
     print(json.dumps({"rel": args.rel, "seed": args.seed, "curves": args.curves, **result}, indent=2))

@@ -1,6 +1,7 @@
 """Is the station fit well defined, and what does its anchor weight buy? Both presets.
 
     python benchmarks/fit_convergence.py [--anchors 0.01,0.03,0.05,0.07,0.1] [--ctrl 5,6,7,8,9,10]
+                                         [--curves paper|fair]
 
 For the default options: how many Newton iterations each station's fit needs (count of
 stations per iteration number), whether all converged, the largest control-point change
@@ -9,6 +10,7 @@ SciPy reference (`benchmarks/reference`: MINPACK's Levenberg–Marquardt and a d
 polish on the same objective). Then, per anchor weight ``fit_anchor``: the largest sample
 distance (N = 9) and the most iterations a station needs; and per control-point count
 (default anchor): the largest distance, so the smallest count meeting the 2 mm tolerance.
+The stations are those of the SAC and waterline of ``--curves`` (default: the paper's).
 """
 
 from __future__ import annotations
@@ -24,27 +26,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import diffhull as dh  # noqa: E402
 from benchmarks.reference import reference_design  # noqa: E402
+from diffhull._design import solve_curves  # noqa: E402
 from diffhull._fit import fit_stations  # noqa: E402
-from diffhull._sac import solve_sac  # noqa: E402
 from diffhull._stations import build_stations  # noqa: E402
-from diffhull._waterline import solve_waterline  # noqa: E402
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--anchors", default="0.01,0.03,0.05,0.07,0.1")
     ap.add_argument("--ctrl", default="5,6,7,8,9,10")
+    ap.add_argument("--curves", choices=("paper", "fair"), default="paper")
     args = ap.parse_args()
-    o = dh.DesignOptions()
+    o = dh.DesignOptions(curves=args.curves)
     for preset in ("patrol_boat", "sailing_ship"):
         p = getattr(dh.presets, preset)()
-        st = build_stations(p, solve_sac(p, o), solve_waterline(p, o), o)
+        st = build_stations(p, *solve_curves(p, o), o)
 
         def fit(**kw):
-            return jax.jit(lambda s: fit_stations(s, dh.DesignOptions(**kw)))(st)
+            return jax.jit(lambda s: fit_stations(s, dh.DesignOptions(curves=args.curves, **kw)))(st)
 
         base, four = fit(), fit(fit_iterations=4 * o.fit_iterations)
-        ref = reference_design(p)["fit_control_points"]
+        ref = reference_design(p, o)["fit_control_points"]
         its = np.asarray(base.iterations)
         print(f"{preset}: {its.size} stations, fit_anchor={o.fit_anchor}, bound {o.fit_iterations}: "
               f"iterations per station {dict(zip(*(a.tolist() for a in np.unique(its, return_counts=True))))}, "
