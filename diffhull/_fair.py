@@ -36,7 +36,7 @@ from jaxtyping import Array, Float
 from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions, HullParameters
 from ._qp import QP, solve_qp, unit_rows
-from ._stations import above_water_legs, q_terms, station_geometry
+from ._stations import _cross, above_water_legs, q_terms, station_geometry
 
 FAIR_DEGREE = 3
 _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
@@ -185,9 +185,9 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
     satisfies them all.
 
     Below the breadth of q = q_min, q(b) and the deck-side leg's shortfall decrease with b
-    and the waterline-side leg decreases, so each bound is one bisection there. Derivatives: one Newton step from the
-    gradient-stopped bisection root (the implicit-function derivative) where the root is
-    interior."""
+    and the waterline-side leg decreases, so each bound is one bisection there.
+    Derivatives: one Newton step from the gradient-stopped bisection root (the
+    implicit-function derivative) where the root is interior."""
     _, tn, k, yd, zd, delta = station_geometry(p, jnp.asarray(_station_xi(options)))
     q_min, q_max = options.station_q
 
@@ -207,12 +207,8 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         length = jnp.linalg.norm(chord, axis=-1)
         finite = finite & (length > 0)
         u = chord / jnp.where(finite, length, 1.0)[..., None]
-
-        def cross(a, c):
-            return a[..., 0] * c[..., 1] - a[..., 1] * c[..., 0]
-
-        sine = cross(d1, d2)
-        f1, f2 = cross(u, d2) - _LEG[0] * sine, cross(d1, u) - _LEG[1] * sine
+        sine = _cross(d1, d2)
+        f1, f2 = _cross(u, d2) - _LEG[0] * sine, _cross(d1, u) - _LEG[1] * sine
         return jnp.where(finite, f1, jnp.inf), jnp.where(finite, f2, -jnp.inf)
 
     def phi(b, S, k, tn, yd, zd, delta):
