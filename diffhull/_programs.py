@@ -6,8 +6,9 @@ static options, input shapes and dtypes, diffhull source, JAX version and platfo
 Deserialising one costs a fraction of a second where tracing and lowering the design
 costs seconds, and the compilation of the deserialised program then hits JAX's
 persistent compilation cache. A missing, stale or unreadable entry is traced and
-exported again, silently; anything that cannot be exported runs as the plain jitted
-function. Results are those of the jitted function, bit for bit (tested).
+exported again, silently (the reason goes to the ``diffhull._programs`` logger at DEBUG
+level); anything that cannot be exported runs as the plain jitted function. Results are
+those of the jitted function, bit for bit (tested).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import hashlib
 import importlib
 import importlib.metadata
 import json
+import logging
 import os
 import tempfile
 import threading
@@ -30,6 +32,7 @@ import jaxlib
 from jax import export as jax_export
 
 _MAGIC = b"diffhull exported program 1\n"
+_LOG = logging.getLogger(__name__)
 _FOLDER: Path | None = None
 _COMPILED: dict[str, object] = {}
 _LOCKS: dict[str, threading.Lock] = {}
@@ -59,8 +62,8 @@ def run(name: str, jitted, *args):
     if compiled is not None:
         try:
             return compiled(eqx.filter(args, eqx.is_array))
-        except Exception:  # noqa: BLE001 - e.g. a changed calling convention: the plain call decides
-            pass
+        except Exception as err:  # noqa: BLE001 - e.g. a changed calling convention: the plain call decides
+            _LOG.debug("%s: the exported program failed, the plain call runs: %r", name, err)
     return jitted(*args)
 
 
@@ -91,6 +94,7 @@ def _program(name: str, jitted, args):
             path = folder / f"{name}-{digest}.jaxexport"
             compiled = _compile(_load(path, key), dyn)
             if compiled is None:
+                _LOG.debug("%s: tracing and exporting", path.name)
                 exported = _export(jitted, dyn, static)
                 compiled = _compile(exported, dyn)
                 if compiled is not None:
@@ -157,7 +161,8 @@ def _export(jitted, dyn, static):
         exported = jax_export.export(jax.jit(lambda d: jitted(*eqx.combine(d, static))))(dyn)
         _register(exported.out_tree)
         return exported
-    except Exception:  # noqa: BLE001 - not exportable: the plain jitted call
+    except Exception as err:  # noqa: BLE001 - not exportable: the plain jitted call
+        _LOG.debug("not exportable: %r", err)
         return None
 
 
@@ -166,9 +171,11 @@ def _compile(exported, dyn):
         return None
     try:
         if jax.tree_util.tree_structure(((dyn,), {})) != exported.in_tree:
+            _LOG.debug("the entry's calling convention differs from the arguments'")
             return None
         return jax.jit(exported.call).lower(dyn).compile()
-    except Exception:  # noqa: BLE001 - a stale or damaged entry: traced again
+    except Exception as err:  # noqa: BLE001 - a stale or damaged entry: traced again
+        _LOG.debug("compiling the entry failed: %r", err)
         return None
 
 
@@ -188,8 +195,8 @@ def _save(path: Path, key: str, exported) -> None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
             raise
-    except Exception:  # noqa: BLE001 - an unwritable cache only costs the next run the tracing
-        pass
+    except Exception as err:  # noqa: BLE001 - an unwritable cache only costs the next run the tracing
+        _LOG.debug("%s: not written: %r", path.name, err)
 
 
 def _load(path: Path, key: str):
@@ -197,21 +204,25 @@ def _load(path: Path, key: str):
     try:
         blob = path.read_bytes()
         if not blob.startswith(_MAGIC):
+            _LOG.debug("%s: not an entry", path.name)
             return None
         header, _, payload = blob[len(_MAGIC):].partition(b"\n")
         meta = json.loads(header)
         if meta["key"] != key or hashlib.sha256(payload).hexdigest() != meta["sha256"]:
+            _LOG.debug("%s: %s", path.name, "another key" if meta["key"] != key else "checksum differs")
             return None
         for name in meta["types"]:
             module, _, qualname = name.partition(":")
             if not module.startswith("diffhull."):
+                _LOG.debug("%s: a type outside diffhull, %s", path.name, name)
                 return None
             cls = importlib.import_module(module)
             for part in qualname.split("."):
                 cls = getattr(cls, part)
             _register_type(cls)
         return jax_export.deserialize(bytearray(payload))
-    except Exception:  # noqa: BLE001 - missing, unreadable or damaged: traced again
+    except Exception as err:  # noqa: BLE001 - missing, unreadable or damaged: traced again
+        _LOG.debug("%s: not loaded: %r", path.name, err)
         return None
 
 

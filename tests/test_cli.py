@@ -359,10 +359,14 @@ def _differ(run, other):
     return [n for n in names if files.get(n) != other_files.get(n)] + (["stdout"] if out != other_out else [])
 
 
-def test_command_line_files_identical_with_and_without_exported_programs(tmp_path, monkeypatch, capsys):
+def test_command_line_files_identical_with_and_without_exported_programs(tmp_path, monkeypatch, capsys, caplog):
     """The same files from: no exported programs; exporting them; loading them in a new
-    process (no tracing); and loading a damaged entry (traced again, nothing shown)."""
+    process (no tracing); and loading a damaged entry (traced again, nothing shown; the
+    reason is logged at DEBUG level, and shown here should an entry be traced again)."""
+    import logging
     import re
+
+    caplog.set_level(logging.DEBUG, logger="diffhull._programs")
 
     from diffhull import _cli, _programs
 
@@ -393,12 +397,14 @@ def test_command_line_files_identical_with_and_without_exported_programs(tmp_pat
     assert calls["export"] == 2  # the design and the hydrostatics
     entries = sorted(folder.glob("*.jaxexport"))
     assert [p.name.split("-")[0] for p in entries] == ["hydrostatics", "stages"]
+    caplog.clear()
     assert _differ(design("loaded", cache), plain) == []
-    assert calls["export"] == 2  # a repeated command traces neither
+    assert calls["export"] == 2, caplog.text  # a repeated command traces neither
     stages = entries[1]
     stages.write_bytes(stages.read_bytes()[:1000])
     assert _differ(design("damaged", cache), plain) == []
     assert calls["export"] == 3  # the damaged one traced again
+    assert re.search(r"stages-\w+\.jaxexport: (not loaded|checksum differs|not an entry)", caplog.text), caplog.text
     assert _programs._FOLDER is None  # enabled only while the command ran
 
 
