@@ -195,12 +195,12 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         num, den = q_terms(S, b, k, tn)
         return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
 
-    def legs(b, S, k, tn, yd, zd, delta):
-        """``(f1, f2)``: the legs from C1 and from C2 over the chord, less `_LEG`, each
-        times the sine between the tangents: sin(δ − φ) − _LEG[0]·sin(δ − θ) and
-        sin(φ − θ) − _LEG[1]·sin(δ − θ) (θ, φ the C1 tangent's and the chord's angles), so
-        no pole where the tangents are parallel; f1 decreases and f2 increases with b."""
-        q = q_of(b, S, k, tn)
+    def legs(b, q, k, tn, yd, zd, delta):
+        """``(f1, f2)`` at half-breadth b with Eq. (17)'s q there: the legs from C1 and from
+        C2 over the chord, less `_LEG`, each times the sine between the tangents:
+        sin(δ − φ) − _LEG[0]·sin(δ − θ) and sin(φ − θ) − _LEG[1]·sin(δ − θ) (θ, φ the C1
+        tangent's and the chord's angles), so no pole where the tangents are parallel; f1
+        decreases and f2 increases with b."""
         finite = jnp.isfinite(q)
         _, _, d1, d2, chord, *_ = above_water_legs(
             b, jnp.where(finite, q, 1.0), k, tn - k * b, yd, zd, p.draught, delta)
@@ -215,10 +215,10 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         q = q_of(b, S, k, tn)
         if not meet:
             return q / q_max - 1.0
-        return jnp.maximum(q / q_max - 1.0, -legs(b, S, k, tn, yd, zd, delta)[1])
+        return jnp.maximum(q / q_max - 1.0, -legs(b, q, k, tn, yd, zd, delta)[1])
 
-    def psi(b, *args):
-        return legs(b, *args)[0]
+    def psi(b, S, k, tn, yd, zd, delta):
+        return legs(b, q_of(b, S, k, tn), k, tn, yd, zd, delta)[0]
 
     hi = jnp.where(k > 0, (1 - _HEAD_MARGIN) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
     args = (area, k, tn, yd, zd, delta)
