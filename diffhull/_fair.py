@@ -10,8 +10,9 @@ conditions as linear inequalities sampled along x:
 - SAC (solved first): y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL).
 - Waterline: y ≥ 0; at every interior station, the half-breadth bounds of
   `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
-  ``options.station_q``, T_n > k·b with a 2 % margin and, where the waterline allows it,
-  the above-water tangents meeting well between C1 and C2); one widest point: the fairest
+  ``options.station_q``, T_n > k·b with a 2 % margin, b no wider than the deckline and,
+  where the waterline allows it, the above-water tangents meeting well between C1 and
+  C2); one widest point: the fairest
   of the optimum without that condition and those with y' ≥ 0 before x_w and ≤ 0 after
   (x_w on a grid of candidates) that has one.
 - Both together (`joint_ordinates`), where no such waterline exists for the SAC's areas:
@@ -177,8 +178,8 @@ def _bisect_decreasing(phi, lo, hi, iterations: int = 60):
 def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet: bool = True):
     """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
-    ``options.station_q`` and T_n > k·b (2 % margin); with ``meet``, also the above-water
-    tangents meeting between C1 and C2 with the quadratic Bézier's legs from C1 and from C2
+    ``options.station_q``, T_n > k·b (2 % margin) and b no wider than the deckline; with
+    ``meet``, also the above-water tangents meeting between C1 and C2 with the quadratic Bézier's legs from C1 and from C2
     at least `_LEG` of the chord C1C2 (`diffhull._stations.above_water_legs`), so that no
     station turns sharply at the waterline or the deck (a turn the station fit cannot
     follow). Returns ``(lo, hi, possible)``: ``possible`` is False where no breadth
@@ -246,6 +247,7 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         b_leg = _bisect_decreasing(lambda b: psi(b, *sg), lo_root, b_top)
         hi = jnp.where(b_leg < b_top, jnp.minimum(hi, polish(b_leg, psi, args)), hi)
         possible = possible & (psi(lo_root, *sg) >= -1e-9)
+    hi = jnp.minimum(hi, yd)  # no wider than the deckline
     lo = jnp.where(lo_root < b_top, lo, hi)
     return lo, hi, possible & (lo <= hi)
 
@@ -507,7 +509,7 @@ def explain_waterline(p: HullParameters, area, options: DesignOptions) -> str:
     if bad.size:
         where = ", ".join(f"x={xi[i] * L:.4g} m (S={float(area[i]):.4g} m^2)" for i in bad[:6])
         return ("no waterline half-breadth makes these stations buildable (q in options.station_q="
-                f"{options.station_q}, T_n > k*b): {where}; change "
+                f"{options.station_q}, T_n > k*b, b <= deckline_halfbreadth): {where}; change "
                 "the SAC (displacement, lcb, x_max), draught, centreline or deadrise_angle")
     knots, _, integral, _, _ = _static(options.curve_ctrl)
     A, b, scale = (np.asarray(v) for v in _waterline_equalities(p, options))

@@ -298,3 +298,25 @@ def test_fair_waterline_drops_the_tangent_bound_where_no_waterline_meets_it():
     assert np.max(np.abs(np.asarray(wl.residual))) < 1e-10
     assert np.max(np.abs(np.asarray(sac.residual))) < 1e-10
     assert bool(np.all(np.asarray(st.feasible)))
+
+
+def test_fair_waterline_stays_inside_the_deckline():
+    """A patrol boat with a 5 % narrower deck: the fair waterline for the SAC alone would
+    pass 0.2 m outside the deckline at the fore stations; the station bounds hold every
+    interior station's half-breadth inside it, and the curves still meet Table 1. At 15 %
+    narrower no waterline fits inside, and the design is refused with a named error."""
+    base = dh.presets.patrol_boat()
+    deck = base.deckline_halfbreadth
+
+    def narrower(scale):
+        return dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, deck.value * scale))
+
+    p = narrower(0.95)
+    sac, wl = _curves(p, FAIR)
+    st = _stations(p, sac, wl, FAIR)
+    assert bool(wl.realistic) and bool(wl.converged)
+    assert np.max(np.abs(np.asarray(wl.residual))) < 1e-10
+    over = np.asarray(st.halfbreadth - st.deck[:, 0])[1:-1]
+    assert np.max(over) <= 1e-9 and np.max(over) > -1e-6  # the bound is active
+    hull = dh.design(narrower(0.85), FAIR, throw=False)
+    assert int(hull.status) == dh.STATUS.waterline_infeasible

@@ -113,8 +113,8 @@ def fair_sac(p, n) -> np.ndarray:
 
 
 def breadth_bounds(p, area, xi, q_range, profile, meet=True):
-    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b and, with
-    ``meet``, the above-water tangents meeting at a point whose legs from C1 and C2 are at
+    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b, b no wider
+    than the deckline and, with ``meet``, the above-water tangents meeting at a point whose legs from C1 and C2 are at
     least LEG of the chord C1C2 (the point found by a 2×2 solve; the feasible interval by a
     grid over b, its ends by `scipy.optimize.brentq`)."""
     k = np.tan(np.radians(profile("deadrise_angle", xi)))
@@ -160,7 +160,7 @@ def breadth_bounds(p, area, xi, q_range, profile, meet=True):
         good = np.array([margin(bb) >= 0 for bb in grid])
         if not good.any():
             lo.append(end)
-            hi.append(end)
+            hi.append(min(end, yd[i]))
             ok.append(False)
             continue
         first = int(np.argmax(good))
@@ -170,8 +170,8 @@ def breadth_bounds(p, area, xi, q_range, profile, meet=True):
             return scipy.optimize.brentq(margin, grid[j_out], grid[j_in], xtol=1e-15, rtol=1e-15)
 
         lo.append(grid[first] if first == 0 else edge(first - 1, first))
-        hi.append(top if last == grid.size - 1 else edge(last + 1, last))
-        ok.append(True)
+        hi.append(min(top if last == grid.size - 1 else edge(last + 1, last), yd[i]))
+        ok.append(lo[-1] <= hi[-1])
     return np.array(lo), np.array(hi), np.array(ok)
 
 
