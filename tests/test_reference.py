@@ -191,3 +191,23 @@ def test_reference_agrees_on_fair_curves(preset):
         ("station fit control points", hull.fits.control_points, ref["fit_control_points"]),
     ):
         np.testing.assert_allclose(np.asarray(ours), theirs, rtol=0, atol=1e-8, err_msg=what)
+
+
+def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_narrow():
+    """`benchmarks/feasibility_bound.py`'s linear programme (any SAC and waterline in the
+    fair curves' space meeting Table 1 with every station buildable) is feasible for the
+    presets and `conftest.fuller_preset`'s variants, which fair curves build
+    (tests/test_fair.py), and infeasible for the patrol boat with a deck 15 % narrower,
+    which fair curves refuse (``test_fair_waterline_stays_inside_the_deckline``)."""
+    from benchmarks.feasibility_bound import buildable
+    from benchmarks.reference.pipeline import as_numpy
+
+    opts = dh.DesignOptions(curves="fair")
+    args = (opts.curve_ctrl, *opts.station_q, opts.n_stations)
+    for name in ("patrol_boat", "sailing_ship"):
+        assert buildable(as_numpy(getattr(dh.presets, name)()), *args)
+        assert buildable(as_numpy(fuller_preset(name)), *args)
+    base = dh.presets.patrol_boat()
+    deck = base.deckline_halfbreadth
+    narrow = dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, 0.85 * deck.value))
+    assert not buildable(as_numpy(narrow), *args)

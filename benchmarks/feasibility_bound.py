@@ -1,0 +1,122 @@
+"""An upper bound on the share of `feasibility.py`'s draws that fair curves can build.
+
+For each draw (the same sampler and seed as `feasibility.py`) a linear programme asks
+whether *any* SAC and waterline with ``--ctrl`` control points (explicit cubic
+B-splines, the fair curves' space) meet every Table 1 equality of both curves and keep
+every interior station buildable: SAC ≥ 0 rising to XMAX and falling after it, waterline
+≥ 0, T_n > k·b (2 % margin), b no wider than the deckline and Eq. (17)'s q in
+[q_min, ``--q-max``]. The waterline's one-widest-point condition and the station fit are
+left out, so a draw that fails here fails under ``curves="fair"`` with any fairness
+objective; the share that passes (``bound_on_hull_share``) bounds the hull share from
+above. ``bound_with_one_widest_point`` adds the waterline's one widest point at one of the
+fair waterline's candidate positions: nearly a bound (a fair waterline's widest point may
+also lie between the candidates). Independent of
+``diffhull._fair``: NumPy/SciPy only (`benchmarks.reference`), the concave side of q ≤
+q_max as 41 tangents per station, SciPy's HiGHS.
+
+    python benchmarks/feasibility_bound.py [--n 200] [--rel 0.1] [--seed 0] [--ctrl 16] [--q-max 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+import scipy.optimize
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import diffhull as dh
+from benchmarks.feasibility import sample
+from benchmarks.reference import fair
+from benchmarks.reference.pipeline import as_numpy, profile_eval
+
+
+def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_widest: bool = False) -> bool:
+    """True where some pair of curves with ``n`` control points meets the constraints above;
+    with ``one_widest``, also the waterline rising to a widest point at one of the fair
+    waterline's candidates (`benchmarks.reference.fair.WIDEST`) and falling after it."""
+    knots = fair._static(n)[0]
+    L = p.lwl
+    s_sac, s_wl = p.displacement / L, p.awp / (2 * L)
+    a_s, b_s = fair._equalities(n, L, p.sac_area_aft, p.sac_area_fore, np.tan(np.radians(p.sac_angle_aft)),
+                                -np.tan(np.radians(p.sac_angle_fore)), p.displacement, p.displacement * p.lcb, s_sac)
+    tau = p.x_max / L
+    a_s = np.concatenate([a_s, fair._basis(knots, np.array([tau]), 1)])
+    b_s = np.concatenate([b_s, [0.0]])
+    a_w, b_w = fair._equalities(n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore, np.tan(np.radians(p.wl_angle_aft)),
+                                -np.tan(np.radians(p.wl_angle_fore)), 0.5 * p.awp, 0.5 * p.awp * p.lcf, s_wl)
+    zero = np.zeros
+    A = np.block([[a_s, zero((a_s.shape[0], n))], [zero((a_w.shape[0], n)), a_w]])
+    b = np.concatenate([b_s, b_w])
+
+    def prof(name, x):
+        return profile_eval(*p.profiles[name], x)
+
+    xi = np.linspace(0, 1, n_stations)[1:-1]
+    R = fair._basis(knots, xi)
+    k = np.tan(np.radians(prof("deadrise_angle", xi)))
+    tn = p.draught - prof("centreline", xi)
+    yd = prof("deckline_halfbreadth", xi)
+    tp = np.linspace(0, 1, fair.SAMPLES + 1)
+    shape = fair._shape_rows(knots, tau)
+    G = [np.hstack([shape, zero((shape.shape[0], n))]),
+         np.hstack([zero((tp.size, n)), -fair._basis(knots, tp)]),
+         np.hstack([zero((xi.size, n)), k[:, None] * s_wl * R]),
+         np.hstack([zero((xi.size, n)), s_wl * R])]
+    h = [zero(shape.shape[0] + tp.size), (1 - fair.HEAD_MARGIN) * tn, yd]
+    # q ≥ q_min: (1 + q)·S ≥ 2q·T_n·b − (q − 1)·k·b², convex for q_min ≤ 1 (linear at 1)
+    if q_min > 1:
+        raise ValueError(f"--q-min={q_min}: only q_min <= 1 is a convex condition here")
+    for b0 in (np.linspace(0, 1, 41) if q_min < 1 else [0.0]):
+        bb = b0 * yd
+        slope = 2 * q_min * tn - 2 * (q_min - 1) * k * bb
+        G.append(np.hstack([-(1 + q_min) * s_sac * R, slope[:, None] * s_wl * R]))
+        h.append(-(q_min - 1) * k * bb**2 if q_min < 1 else zero(xi.size))
+    # q ≤ q_max: (1 + q)·S ≤ 2q·T_n·b − (q − 1)·k·b², its concave right side as tangents
+    for b0 in np.linspace(0, 1, 41):
+        bb = b0 * yd
+        slope = 2 * q_max * tn - 2 * (q_max - 1) * k * bb
+        G.append(np.hstack([(1 + q_max) * s_sac * R, -slope[:, None] * s_wl * R]))
+        h.append((q_max - 1) * k * bb**2)
+    G, h = np.vstack(G), np.concatenate(h)
+    for t_w in fair.WIDEST if one_widest else [None]:
+        Gw, hw = G, h
+        if t_w is not None:
+            rows = fair._shape_rows(knots, t_w)[tp.size:]  # rising before t_w, falling after
+            Gw = np.vstack([G, np.hstack([zero((rows.shape[0], n)), rows])])
+            hw = np.concatenate([h, zero(rows.shape[0])])
+        r = scipy.optimize.linprog(np.zeros(2 * n), *fair._unit(Gw, hw), A_eq=A, b_eq=b, bounds=(None, None),
+                                   method="highs")
+        if r.status == 0:
+            return True
+    return False
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--rel", type=float, default=0.1)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--ctrl", type=int, default=dh.DesignOptions().curve_ctrl)
+    ap.add_argument("--q-min", type=float, default=dh.DesignOptions().station_q[0])
+    ap.add_argument("--q-max", type=float, default=dh.DesignOptions().station_q[1])
+    args = ap.parse_args()
+    out = {"rel": args.rel, "seed": args.seed, "ctrl": args.ctrl, "q_max": args.q_max}
+    for preset in ("patrol_boat", "sailing_ship"):
+        base = getattr(dh.presets, preset)()
+        rng = np.random.default_rng(args.seed)
+        draws = [as_numpy(sample(base, rng, args.rel)) for _ in range(args.n)]
+        ok = [buildable(p, args.ctrl, args.q_min, args.q_max) for p in draws]
+        widest = [buildable(p, args.ctrl, args.q_min, args.q_max, one_widest=True) if good else False
+                  for p, good in zip(draws, ok)]
+        out[preset] = {"draws": args.n, "bound_on_hull_share": float(np.mean(ok)),
+                       "bound_with_one_widest_point": float(np.mean(widest))}
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
