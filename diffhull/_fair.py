@@ -41,10 +41,11 @@ from ._stations import _cross, above_water_legs, q_terms, station_geometry
 
 FAIR_DEGREE = 3
 _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
-_SIDE = 40  # monotonicity samples on each side of the widest point
+_SIDE = 40  # monotonicity samples on each side of the waterline's widest point
+_SAC_SIDE = 80  # and of the SAC's maximum (its joint solutions can have a shoulder)
 _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
-_CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, 4× the rows'
+_CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, finer than the rows'
 _LEG = (0.35, 0.15)  # least legs of a station's above-water Bézier from C1 and from C2 / chord C1C2
 _JOINT_PASSES = 12  # relinearisations of the joint SAC and waterline's station condition
 
@@ -136,7 +137,7 @@ def _station_xi(options: DesignOptions) -> np.ndarray:
 
 
 def _realistic_shape(c, knots, t_split):
-    """Ship-shape test of an explicit curve on a grid 4× finer than the constraints' samples:
+    """Ship-shape test of an explicit curve on a grid finer than the constraints' samples:
     y ≥ 0, y' ≥ 0 before ``t_split`` and ≤ 0 after, each to 10⁻³ of the largest |y| or |y'|
     (between samples the sampled constraints can be missed by that much)."""
     t = _CHECK_T
@@ -149,10 +150,11 @@ def _realistic_shape(c, knots, t_split):
     return jnp.all(y >= -ty) & jnp.all(ok_d)
 
 
-def _shape_rows(knots, t_split):
-    """Inequality rows ``G ĉ ≤ 0`` for y ≥ 0 and one maximum at ``t_split``."""
+def _shape_rows(knots, t_split, side: int = _SIDE):
+    """Inequality rows ``G ĉ ≤ 0`` for y ≥ 0 and one maximum at ``t_split`` (``side``
+    samples of the slope on each side)."""
     tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
-    frac = np.linspace(0.0, 1.0, _SIDE + 2)[1:-1]
+    frac = np.linspace(0.0, 1.0, side + 2)[1:-1]
     before = t_split * frac
     after = t_split + (1.0 - t_split) * frac
     return jnp.concatenate([
@@ -344,7 +346,7 @@ def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
     A, b = unit_rows(A, b)
     tau = p.x_max / p.lwl
     H = jnp.asarray(gram / np.max(np.abs(gram)))
-    G = _shape_rows(knots, tau)
+    G = _shape_rows(knots, tau, _SAC_SIDE)
     h = jnp.zeros(G.shape[0])
     c, ok, _ = solve_qp(QP(H, A, b, *unit_rows(G, h)))
     realistic = ok & _realistic_shape(c, knots, tau)
@@ -389,7 +391,7 @@ def _joint_qps(p: HullParameters, b0, options: DesignOptions):
     H = jnp.asarray(np.block([[Hn, np.zeros_like(Hn)], [np.zeros_like(Hn), Hn]]))
     A = jnp.block([[a_s, jnp.zeros_like(a_s)], [jnp.zeros_like(a_w), a_w]])
     b = jnp.concatenate([b_s, b_w])
-    g_sac = _shape_rows(knots, p.x_max / p.lwl)
+    g_sac = _shape_rows(knots, p.x_max / p.lwl, _SAC_SIDE)
     g_st, h_st = _joint_station_rows(p, b0, options, s_sac, s_wl)
     tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
     base_G = jnp.concatenate([
@@ -483,7 +485,7 @@ def explain_sac(p: HullParameters, options: DesignOptions) -> str:
     A, b, scale = (np.asarray(v) for v in _sac_equalities(p, options, _numpy_rows))
     scale = float(scale)
     tau = float(p.x_max) / L
-    G = np.asarray(_shape_rows(knots, np.float64(tau)))
+    G = np.asarray(_shape_rows(knots, np.float64(tau), _SAC_SIDE))
     h = np.zeros(G.shape[0])
     keep = [i for i in range(A.shape[0]) if i != 5]  # all but the moment
     rng = _lp_range(A[keep], b[keep], G, h, np.asarray(mom))

@@ -18,7 +18,7 @@ from scipy.interpolate import BSpline
 
 from .bspline import clamped_uniform_knots
 
-SAMPLES, SIDE = 48, 40
+SAMPLES, SIDE, SAC_SIDE = 48, 40, 80  # samples: along x; slope each side of the WL's / SAC's maximum
 WIDEST = np.linspace(0.15, 0.85, 15)
 HEAD_MARGIN = 0.02
 LEG = (0.35, 0.15)  # the above-water Bézier's legs from C1 and C2, fractions of the chord
@@ -80,9 +80,9 @@ def _unit(rows, rhs):
     return rows / s[:, None], rhs / s
 
 
-def _shape_rows(knots, t_split):
+def _shape_rows(knots, t_split, side=SIDE):
     tp = np.linspace(0, 1, SAMPLES + 1)
-    frac = np.linspace(0, 1, SIDE + 2)[1:-1]
+    frac = np.linspace(0, 1, side + 2)[1:-1]
     return np.concatenate([-_basis(knots, tp), -_basis(knots, t_split * frac, 1),
                            _basis(knots, t_split + (1 - t_split) * frac, 1)])
 
@@ -105,7 +105,7 @@ def fair_sac(p, n) -> np.ndarray:
     tau = p.x_max / L
     A = np.concatenate([A, _basis(knots, np.array([tau]), 1)])
     b = np.concatenate([b, [0.0]])
-    G = _shape_rows(knots, tau)
+    G = _shape_rows(knots, tau, SAC_SIDE)
     c, ok = _qp(gram, *_unit(A, b), *_unit(G, np.zeros(G.shape[0])))
     c = c * scale
     c[0], c[-1] = p.sac_area_aft, p.sac_area_fore
@@ -257,7 +257,7 @@ def fair_joint(p, n, n_stations, q_range, profile):
     k = np.tan(np.radians(profile("deadrise_angle", xi)))
     tn = p.draught - profile("centreline", xi)
     tp = np.linspace(0, 1, SAMPLES + 1)
-    g_sac = _shape_rows(knots, tau)
+    g_sac = _shape_rows(knots, tau, SAC_SIDE)
     lin_G = np.block([[g_sac, zero(g_sac)], [np.zeros((tp.size, n)), -_basis(knots, tp)],
                       [np.zeros((xi.size, n)), k[:, None] * s_wl * R], [np.zeros((xi.size, n)), s_wl * R]])
     lin_h = np.concatenate([np.zeros(g_sac.shape[0] + tp.size), (1 - HEAD_MARGIN) * tn,
