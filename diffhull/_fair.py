@@ -12,9 +12,8 @@ conditions as linear inequalities sampled along x:
   `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
   ``options.station_q``, T_n > k·b with a 2 % margin, b no wider than the deckline and,
   where the waterline allows it, the above-water tangents meeting well between C1 and
-  C2); one widest point: the fairest
-  of the optimum without that condition and those with y' ≥ 0 before x_w and ≤ 0 after
-  (x_w on a grid of candidates) that has one.
+  C2); one widest point: the fairest of the optimum without that condition and those
+  with y' ≥ 0 before x_w and ≤ 0 after (x_w on a grid of candidates) that has one.
 - Both together (`joint_ordinates`), where no such waterline exists for the SAC's areas:
   the station condition couples each station's area and half-breadth.
 
@@ -181,10 +180,10 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
     """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
     ``options.station_q``, T_n > k·b (2 % margin) and b no wider than the deckline; with
-    ``meet``, also the above-water tangents meeting between C1 and C2 with the quadratic Bézier's legs from C1 and from C2
-    at least `_LEG` of the chord C1C2 (`diffhull._stations.above_water_legs`), so that no
-    station turns sharply at the waterline or the deck (a turn the station fit cannot
-    follow). Returns ``(lo, hi, possible)``: ``possible`` is False where no breadth
+    ``meet``, also the above-water tangents meeting between C1 and C2 with the quadratic
+    Bézier's legs from C1 and from C2 at least `_LEG` of the chord C1C2
+    (`diffhull._stations.above_water_legs`), so that no station turns sharply at the
+    waterline or the deck (a turn the station fit cannot follow). Returns ``(lo, hi, possible)``: ``possible`` is False where no breadth
     satisfies them all.
 
     Below the breadth of q = q_min, q(b) and the deck-side leg's shortfall decrease with b

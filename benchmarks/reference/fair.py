@@ -114,9 +114,9 @@ def fair_sac(p, n) -> np.ndarray:
 
 def breadth_bounds(p, area, xi, q_range, profile, meet=True):
     """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b, b no wider
-    than the deckline and, with ``meet``, the above-water tangents meeting at a point whose legs from C1 and C2 are at
-    least LEG of the chord C1C2 (the point found by a 2×2 solve; the feasible interval by a
-    grid over b, its ends by `scipy.optimize.brentq`)."""
+    than the deckline and, with ``meet``, the above-water tangents meeting at a point whose
+    legs from C1 and C2 are at least LEG of the chord C1C2 (the point found by a 2×2 solve;
+    the feasible interval by a grid over b, its ends by `scipy.optimize.brentq`)."""
     k = np.tan(np.radians(profile("deadrise_angle", xi)))
     tn = p.draught - profile("centreline", xi)
     yd, zd = profile("deckline_halfbreadth", xi), profile("deckline_height", xi)
