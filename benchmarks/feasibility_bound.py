@@ -40,15 +40,9 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
     with ``one_widest``, also the waterline rising to a widest point at one of the fair
     waterline's candidates (`benchmarks.reference.fair.WIDEST`) and falling after it."""
     knots = fair._static(n)[0]
-    L = p.lwl
-    s_sac, s_wl = p.displacement / L, p.awp / (2 * L)
-    a_s, b_s = fair._equalities(n, L, p.sac_area_aft, p.sac_area_fore, np.tan(np.radians(p.sac_angle_aft)),
-                                -np.tan(np.radians(p.sac_angle_fore)), p.displacement, p.displacement * p.lcb, s_sac)
-    tau = p.x_max / L
-    a_s = np.concatenate([a_s, fair._basis(knots, np.array([tau]), 1)])
-    b_s = np.concatenate([b_s, [0.0]])
-    a_w, b_w = fair._equalities(n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore, np.tan(np.radians(p.wl_angle_aft)),
-                                -np.tan(np.radians(p.wl_angle_fore)), 0.5 * p.awp, 0.5 * p.awp * p.lcf, s_wl)
+    a_s, b_s, s_sac = fair.sac_equalities(p, n)
+    a_w, b_w, s_wl = fair.waterline_equalities(p, n)
+    tau = p.x_max / p.lwl
     zero = np.zeros
     A = np.block([[a_s, zero((a_s.shape[0], n))], [zero((a_w.shape[0], n)), a_w]])
     b = np.concatenate([b_s, b_w])

@@ -95,16 +95,33 @@ def _equalities(n, L, y0, y1, s0, s1, area, moment, scale):
     return A, b
 
 
-def fair_sac(p, n) -> np.ndarray:
-    """Control polygon (n, 2) of the fair SAC."""
-    knots, greville, _, _, gram = _static(n)
+def sac_equalities(p, n):
+    """The fair SAC's Table 1 equalities ``A c = b`` on its scaled ordinates (end areas and
+    angles, displacement, LCB, zero slope at XMAX); returns ``(A, b, scale)``."""
+    knots = _static(n)[0]
     L, disp = p.lwl, p.displacement
     scale = disp / L
     A, b = _equalities(n, L, p.sac_area_aft, p.sac_area_fore, np.tan(np.radians(p.sac_angle_aft)),
                        -np.tan(np.radians(p.sac_angle_fore)), disp, disp * p.lcb, scale)
+    A = np.concatenate([A, _basis(knots, np.array([p.x_max / L]), 1)])
+    return A, np.concatenate([b, [0.0]]), scale
+
+
+def waterline_equalities(p, n):
+    """The fair waterline's equalities (end half-breadths and angles, AWP, LCF); returns
+    ``(A, b, scale)``."""
+    scale = p.awp / (2 * p.lwl)
+    A, b = _equalities(n, p.lwl, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore, np.tan(np.radians(p.wl_angle_aft)),
+                       -np.tan(np.radians(p.wl_angle_fore)), 0.5 * p.awp, 0.5 * p.awp * p.lcf, scale)
+    return A, b, scale
+
+
+def fair_sac(p, n) -> np.ndarray:
+    """Control polygon (n, 2) of the fair SAC."""
+    knots, greville, _, _, gram = _static(n)
+    L = p.lwl
+    A, b, scale = sac_equalities(p, n)
     tau = p.x_max / L
-    A = np.concatenate([A, _basis(knots, np.array([tau]), 1)])
-    b = np.concatenate([b, [0.0]])
     G = _shape_rows(knots, tau, SAC_SIDE)
     c, ok = _qp(gram, *_unit(A, b), *_unit(G, np.zeros(G.shape[0])))
     c = c * scale
@@ -188,10 +205,8 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
     """Control polygon (n, 2) of the fair waterline for the SAC's station ``area``."""
     knots, greville, _, _, gram = _static(n)
     L = p.lwl
-    scale = p.awp / (2 * L)
-    A, b = _unit(*_equalities(n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore,
-                              np.tan(np.radians(p.wl_angle_aft)), -np.tan(np.radians(p.wl_angle_fore)),
-                              0.5 * p.awp, 0.5 * p.awp * p.lcf, scale))
+    A, b, scale = waterline_equalities(p, n)
+    A, b = _unit(A, b)
     xi = np.linspace(0, 1, n_stations)[1:-1]
     # the station bounds with the above-water tangents meeting first, then without them
     for meet in (True, False):
@@ -240,13 +255,9 @@ def fair_joint(p, n, n_stations, q_range, profile):
     knots, greville, _, _, gram = _static(n)
     L = p.lwl
     s_sac, s_wl = p.displacement / L, p.awp / (2 * L)
-    a_s, b_s = _equalities(n, L, p.sac_area_aft, p.sac_area_fore, np.tan(np.radians(p.sac_angle_aft)),
-                           -np.tan(np.radians(p.sac_angle_fore)), p.displacement, p.displacement * p.lcb, s_sac)
+    a_s, b_s, _ = sac_equalities(p, n)
     tau = p.x_max / L
-    a_s = np.concatenate([a_s, _basis(knots, np.array([tau]), 1)])
-    b_s = np.concatenate([b_s, [0.0]])
-    a_w, b_w = _equalities(n, L, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore, np.tan(np.radians(p.wl_angle_aft)),
-                           -np.tan(np.radians(p.wl_angle_fore)), 0.5 * p.awp, 0.5 * p.awp * p.lcf, s_wl)
+    a_w, b_w, _ = waterline_equalities(p, n)
     (a_s, b_s), (a_w, b_w) = _unit(a_s, b_s), _unit(a_w, b_w)
     zero = np.zeros_like
     A = np.block([[a_s, zero(a_s)], [zero(a_w), a_w]])
