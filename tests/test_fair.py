@@ -166,36 +166,46 @@ SCALARS = ("displacement", "lcb", "x_max", "sac_angle_aft", "sac_angle_fore", "l
            "wl_angle_aft", "wl_angle_fore", "draught")
 
 
+def _ordinates(p, values):
+    q = dataclasses.replace(p, **dict(zip(SCALARS, values)))
+    sac, wl = _curves(q, FAIR)
+    return jnp.concatenate([sac.control_points[:, 1], wl.control_points[:, 1]])
+
+
+_ordinates_tangent = jax.jit(lambda p, v, d: jax.jvp(lambda w: _ordinates(p, w), (v,), (d,))[1])
+"""Module level, with the hull an argument: one compiled program serves a preset and its
+fuller variant (same shapes)."""
+
+
 def test_fair_curve_gradients_match_central_differences(preset_curves):
     """d(SAC and waterline ordinates)/d(every Table 1 scalar) by forward mode against central
     differences, 1e-6 relative to the derivative's size. One jvp per parameter, not a
     jacfwd: a vmapped jvp batches the QP's LAPACK solves, and jaxlib 0.10.2's batched
     LAPACK kernels can deadlock XLA:CPU's thread pool on two cores (seen twice here)."""
     p, _, _ = preset_curves
-
-    def ordinates(values):
-        q = dataclasses.replace(p, **dict(zip(SCALARS, values)))
-        sac, wl = _curves(q, FAIR)
-        return jnp.concatenate([sac.control_points[:, 1], wl.control_points[:, 1]])
-
     v0 = jnp.asarray([float(getattr(p, n)) for n in SCALARS])
-    tangent = jax.jit(lambda v, d: jax.jvp(ordinates, (v,), (d,))[1])
     for j, name in enumerate(SCALARS):
         h = 1e-6 * max(1.0, abs(float(v0[j])))
         e = jnp.zeros_like(v0).at[j].set(h)
-        fd = (np.asarray(ordinates(v0 + e)) - np.asarray(ordinates(v0 - e))) / (2 * h)
+        fd = (np.asarray(_ordinates(p, v0 + e)) - np.asarray(_ordinates(p, v0 - e))) / (2 * h)
         scale = max(np.max(np.abs(fd)), 1e-3)
-        column = np.asarray(tangent(v0, jnp.zeros_like(v0).at[j].set(1.0)))
+        column = np.asarray(_ordinates_tangent(p, v0, jnp.zeros_like(v0).at[j].set(1.0)))
         assert np.max(np.abs(column - fd)) < 1e-6 * scale + 1e-7, name
 
 
-def test_fair_vmap_equals_loop():
+def test_fair_vmap_equals_loop_and_calls_no_lapack():
+    """The vmapped fair curves (the SAC, the waterline for it, and both solved together under
+    lax.cond) equal a loop. jaxlib's batched LAPACK kernels can deadlock XLA:CPU's thread
+    pool, so the vmapped program contains none (nor any other custom call)."""
     base = dh.presets.sailing_ship()
     rng = np.random.default_rng(3)
     draws = [dataclasses.replace(base, displacement=float(base.displacement) * f, lcb=float(base.lcb) * g)
              for f, g in rng.uniform(0.97, 1.03, (3, 2))]
     batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *draws)
-    sac_b, wl_b = jax.vmap(lambda q: _curves(q, FAIR))(batch)
+    batched = jax.jit(jax.vmap(lambda q: solve_curves(q, FAIR)))
+    text = batched.lower(batch).as_text()
+    assert "custom_call" not in text and "lapack" not in text.lower()
+    sac_b, wl_b = batched(batch)
     for i, d in enumerate(draws):
         sac, wl = _curves(d, FAIR)
         np.testing.assert_allclose(np.asarray(sac_b.control_points[i]), np.asarray(sac.control_points), atol=1e-12)

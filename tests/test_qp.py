@@ -1,14 +1,12 @@
 """The small dense QP solver of the fair curves (`diffhull._qp`): its linear algebra against
-NumPy, and no LAPACK call in its batched programs."""
+NumPy. (That the fair curves' batched programs call no LAPACK: tests/test_fair.py.)"""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import diffhull as dh
 from diffhull import _qp
-from diffhull._design import solve_curves
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -35,19 +33,3 @@ def test_householder_qr_is_a_complete_orthogonal_factorisation():
     np.testing.assert_allclose(Q[:, :7] @ R, M, atol=1e-13)
     np.testing.assert_allclose(np.tril(R, -1), 0.0, atol=0)
     np.testing.assert_allclose(M.T @ Q[:, 7:], 0.0, atol=1e-13)  # the null space of Mᵀ
-
-
-def test_batched_fair_curves_call_no_lapack():
-    """jaxlib's batched LAPACK kernels can deadlock XLA:CPU's thread pool; the fair curves'
-    vmapped programs must not contain them (nor any other custom call)."""
-    opts = dh.DesignOptions(curves="fair")
-    p = dh.presets.patrol_boat()
-    batch = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), p)
-
-    def curves(q):  # the SAC, the waterline for it, and both solved together (lax.cond)
-        return solve_curves(q, opts)[1].control_points
-
-    text = jax.jit(jax.vmap(curves)).lower(batch).as_text()
-    assert "custom_call" not in text and "lapack" not in text.lower()
-    out = np.asarray(jax.jit(jax.vmap(curves))(batch))
-    np.testing.assert_array_equal(out[0], out[1])
