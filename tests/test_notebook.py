@@ -40,4 +40,4 @@ def test_notebook_executes(monkeypatch):
     nb = notebook(SCRIPT)
     NotebookClient(nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
     text = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-    assert "status 0" in text and "R_T change" in text
+    assert "status 0" in text and "R_T/W change, fair curves" in text and "R_T/W change, paper curves" in text
