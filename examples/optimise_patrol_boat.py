@@ -112,9 +112,10 @@ for n_ctrl in (9, 13):
 # ## Constraints
 #
 # Besides the bounds, a valid hull needs every station fitted within the 2 mm tolerance (the
-# constraint asks for 1.98 mm) and curves the method can build. Both are smooth functions of
-# the variables, so they are given to the optimiser as inequality constraints `c(x) ≥ 0`
-# with their Jacobians, rather than discovered by failing:
+# constraint asks for 1.98 mm) and curves the method can build. Both are differentiable
+# functions of the variables (piecewise, with fair curves: see "Optimise"), so they are given
+# to the optimiser as inequality constraints `c(x) ≥ 0` with their Jacobians, rather than
+# discovered by failing:
 #
 # * both studies: `tolerance − fit distance` of each station;
 # * fair curves: each interior station's exponent q of Eq. (17) inside the range the fair SAC
