@@ -171,13 +171,12 @@ FAIR = dh.DesignOptions(curves="fair")
 
 
 @pytest.mark.parametrize("preset", [
-    "patrol_boat", "sailing_ship", "fuller sailing_ship",
-    pytest.param("fuller patrol_boat", marks=pytest.mark.slow),  # the reference's joint QPs: 40 s
+    "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat",
 ])
 def test_reference_agrees_on_fair_curves(preset):
-    """curves='fair': the reference's SLSQP + active-set KKT and brentq station bounds give
-    the same SAC and waterline, stations and fits; for `conftest.fuller_preset`'s variants
-    also its SAC and waterline solved together (`benchmarks.reference.fair.fair_joint`)."""
+    """curves='fair': the reference's least-distance NNLS + active-set KKT and brentq station
+    bounds give the same SAC and waterline, stations and fits; for `conftest.fuller_preset`'s
+    variants also its SAC and waterline solved together (`benchmarks.reference.fair.fair_joint`)."""
     name = preset.split()[-1]
     p = fuller_preset(name) if preset.startswith("fuller") else getattr(dh.presets, name)()
     hull = dh.design(p, FAIR, throw=False)

@@ -5,14 +5,16 @@ x control points at the Greville abscissae, ordinates minimising ∫y''² under 
 equalities, with y ≥ 0 and one maximum (at XMAX for the SAC; for the waterline the fairest of the
 unconstrained optimum and the same grid of widest points that has one maximum) sampled at
 the same points, and the waterline inside the same per-station
-half-breadth bounds. Its own solver: SciPy's SLSQP, then an active-set refinement on the
-KKT system (NumPy least squares) until the multipliers are ≥ 0 and every constraint holds.
+half-breadth bounds. Its own solver: a least-distance programme by SciPy's NNLS (Lawson &
+Hanson), then an active-set refinement on the KKT system (NumPy least squares) until the
+multipliers are ≥ 0 and every constraint holds.
 The station bounds are found by `scipy.optimize.brentq`.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 from scipy.interpolate import BSpline
 
@@ -45,17 +47,40 @@ def _static(n):
     return knots, greville, integral, moment, gram
 
 
-def _qp(H, A, b, G, h):
-    """min ½cᵀHc, A c = b, G c ≤ h: SLSQP, then the KKT system of its active set, refined."""
-    n = H.shape[0]
+def _least_distance(H, A, b, G, h):
+    """min ½cᵀHc, A c = b, G c ≤ h with the equalities eliminated (c = c₀ + Z w) and the
+    reduced Hessian factored (ZᵀHZ = RᵀR): a least-distance programme in u = R w + R⁻ᵀZᵀHc₀,
+    solved by NNLS (Lawson & Hanson, *Solving Least Squares Problems*, Ch. 23). Returns
+    ``c``, or None where the constraints are incompatible."""
     c0 = np.linalg.lstsq(A, b, rcond=None)[0]
-    r = scipy.optimize.minimize(
-        lambda c: 0.5 * c @ H @ c, c0, jac=lambda c: H @ c, method="SLSQP",
-        constraints=[{"type": "eq", "fun": lambda c: A @ c - b, "jac": lambda c: A},
-                     {"type": "ineq", "fun": lambda c: h - G @ c, "jac": lambda c: -G}],
-        options={"ftol": 1e-15, "maxiter": 2000},
-    )
-    c = r.x
+    _, s, vt = np.linalg.svd(A)
+    Z = vt[int(np.sum(s > 1e-12 * s[0])):].T
+    R = np.linalg.cholesky(Z.T @ H @ Z).T
+    g = scipy.linalg.solve_triangular(R, Z.T @ H @ c0, trans="T")
+    E = scipy.linalg.solve_triangular(R, (G @ Z).T, trans="T").T
+    f = h - G @ c0 + E @ g  # E u ≤ f
+    norm = np.linalg.norm(E, axis=1)
+    live = norm > 1e-10 * norm.max()  # rows constant on A c = b (implied by the equalities)
+    if np.any(f[~live] < -1e-9):
+        return None
+    E, f = E[live] / norm[live, None], f[live] / norm[live]
+    M = np.vstack([-E.T, -f[None]])
+    e = np.zeros(M.shape[0])
+    e[-1] = 1.0
+    v, _ = scipy.optimize.nnls(M, e, maxiter=50 * M.shape[1])
+    r = M @ v - e
+    if abs(r[-1]) < 1e-12:
+        return None
+    return c0 + Z @ scipy.linalg.solve_triangular(R, -r[:-1] / r[-1] - g)
+
+
+def _qp(H, A, b, G, h):
+    """min ½cᵀHc, A c = b, G c ≤ h: `_least_distance`, then the KKT system of its active set,
+    refined until the multipliers are ≥ 0 and every constraint holds."""
+    n = H.shape[0]
+    c = _least_distance(H, A, b, G, h)
+    if c is None:
+        return np.linalg.lstsq(A, b, rcond=None)[0], False
     active = list(np.nonzero(G @ c - h > -1e-7)[0])
     for _ in range(4 * G.shape[0]):
         Ga = G[active]
