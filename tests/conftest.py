@@ -20,19 +20,20 @@ import diffhull as dh
 
 jax.config.update("jax_enable_x64", True)
 
-# The CLI tests call `main()`, which turns on JAX's persistent compilation cache for the
-# whole test process (and the CLI subprocesses inherit it): point it at a fresh folder
-# per run, so that the tests neither write into the user's ~/.cache nor run faster or
-# slower depending on what an earlier run left there.
-# Under pytest-xdist each worker gets its own folder inside it (JAX writes cache entries
-# in place, so a worker could read another's half-written one).
+# One persistent compilation cache for the whole run, shared by the pytest-xdist workers:
+# a program one worker compiled (a preset's design, its hydrostatics) is read, not compiled
+# again, by the other worker and by a worker whose in-memory caches the teardown below
+# emptied. A size limit turns on JAX's file lock around every read and write (filelock), so
+# no worker reads another's half-written entry. A fresh folder per run, so that the tests
+# neither write into the user's ~/.cache nor run faster or slower depending on what an
+# earlier run left there; the CLI tests' `main()` and their subprocesses use it too.
 if "DIFFHULL_CACHE_DIR" not in os.environ:
     _CACHE = tempfile.mkdtemp(prefix="diffhull-test-cache-")
-    os.environ["DIFFHULL_CACHE_DIR"] = os.environ["DIFFHULL_TEST_CACHE_ROOT"] = _CACHE
+    os.environ["DIFFHULL_CACHE_DIR"] = _CACHE
     atexit.register(shutil.rmtree, _CACHE, True)
-elif os.environ.get("PYTEST_XDIST_WORKER") and "DIFFHULL_TEST_CACHE_ROOT" in os.environ:
-    os.environ["DIFFHULL_CACHE_DIR"] = os.path.join(os.environ["DIFFHULL_TEST_CACHE_ROOT"],
-                                                    os.environ["PYTEST_XDIST_WORKER"])
+jax.config.update("jax_compilation_cache_dir", os.environ["DIFFHULL_CACHE_DIR"])
+jax.config.update("jax_compilation_cache_max_size", 8 << 30)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 
 def _mapped_regions() -> int:
