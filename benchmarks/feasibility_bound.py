@@ -10,11 +10,12 @@ left out, so a draw that fails here fails under ``curves="fair"`` with any fairn
 objective; the share that passes (``bound_on_hull_share``) bounds the hull share from
 above. ``bound_with_one_widest_point`` adds the waterline's one widest point at one of the
 fair waterline's candidate positions: nearly a bound (a fair waterline's widest point may
-also lie between the candidates). Independent of
-``diffhull._fair``: NumPy/SciPy only (`benchmarks.reference`), the concave side of q ≤
+also lie between the candidates). ``--rectangle`` asks the same with any section shape
+inside its box (S ≤ 2·T_n·b): what a station family fuller than Eq. (17)'s could reach.
+Independent of ``diffhull._fair``: NumPy/SciPy only (`benchmarks.reference`), the concave side of q ≤
 q_max as 41 tangents per station, SciPy's HiGHS.
 
-    python benchmarks/feasibility_bound.py [--n 200] [--rel 0.1] [--seed 0] [--ctrl 16] [--q-max 10]
+    python benchmarks/feasibility_bound.py [--n 200] [--rel 0.1] [--seed 0] [--ctrl 16] [--q-max 10] [--rectangle]
 """
 
 from __future__ import annotations
@@ -35,10 +36,14 @@ from benchmarks.reference import fair
 from benchmarks.reference.pipeline import as_numpy, profile_eval
 
 
-def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_widest: bool = False) -> bool:
+def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_widest: bool = False,
+              rectangle: bool = False) -> bool:
     """True where some pair of curves with ``n`` control points meets the constraints above;
     with ``one_widest``, also the waterline rising to a widest point at one of the fair
-    waterline's candidates (`benchmarks.reference.fair.WIDEST`) and falling after it."""
+    waterline's candidates (`benchmarks.reference.fair.WIDEST`) and falling after it. With
+    ``rectangle``, a station's only conditions are S ≤ 2·T_n·b and b inside the deckline:
+    any section shape inside its box, not Eq. (17)'s, whose fullest (q → ∞) leaves out the
+    deadrise wedge k·b²."""
     knots = fair._static(n)[0]
     a_s, b_s, s_sac = fair.sac_equalities(p, n)
     a_w, b_w, s_wl = fair.waterline_equalities(p, n)
@@ -59,9 +64,14 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
     shape = fair._shape_rows(knots, tau, fair.SAC_SIDE)
     G = [np.hstack([shape, zero((shape.shape[0], n))]),
          np.hstack([zero((tp.size, n)), -fair._basis(knots, tp)]),
-         np.hstack([zero((xi.size, n)), k[:, None] * s_wl * R]),
          np.hstack([zero((xi.size, n)), s_wl * R])]
-    h = [zero(shape.shape[0] + tp.size), (1 - fair.HEAD_MARGIN) * tn, yd]
+    h = [zero(shape.shape[0] + tp.size), yd]
+    if rectangle:
+        G.append(np.hstack([s_sac * R, -2 * tn[:, None] * s_wl * R]))
+        h.append(zero(xi.size))
+        return _feasible(np.vstack(G), np.concatenate(h), A, b, knots, n, tp, one_widest)
+    G.append(np.hstack([zero((xi.size, n)), k[:, None] * s_wl * R]))
+    h.append((1 - fair.HEAD_MARGIN) * tn)
     # q ≥ q_min: (1 + q)·S ≥ 2q·T_n·b − (q − 1)·k·b², convex for q_min ≤ 1 (linear at 1)
     if q_min > 1:
         raise ValueError(f"--q-min={q_min}: only q_min <= 1 is a convex condition here")
@@ -76,7 +86,13 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
         slope = 2 * q_max * tn - 2 * (q_max - 1) * k * bb
         G.append(np.hstack([(1 + q_max) * s_sac * R, -slope[:, None] * s_wl * R]))
         h.append((q_max - 1) * k * bb**2)
-    G, h = np.vstack(G), np.concatenate(h)
+    return _feasible(np.vstack(G), np.concatenate(h), A, b, knots, n, tp, one_widest)
+
+
+def _feasible(G, h, A, b, knots, n, tp, one_widest) -> bool:
+    """Whether ``A z = b``, ``G z ≤ h`` has a solution (HiGHS), with ``one_widest`` for some
+    candidate widest point of the waterline."""
+    zero = np.zeros
     for t_w in fair.WIDEST if one_widest else [None]:
         Gw, hw = G, h
         if t_w is not None:
@@ -98,15 +114,18 @@ def main() -> None:
     ap.add_argument("--ctrl", type=int, default=dh.DesignOptions().curve_ctrl)
     ap.add_argument("--q-min", type=float, default=dh.DesignOptions().station_q[0])
     ap.add_argument("--q-max", type=float, default=dh.DesignOptions().station_q[1])
+    ap.add_argument("--rectangle", action="store_true",
+                    help="stations need only S <= 2*T_n*b (any section inside its box)")
     args = ap.parse_args()
-    out = {"rel": args.rel, "seed": args.seed, "ctrl": args.ctrl, "q_max": args.q_max}
+    out = {"rel": args.rel, "seed": args.seed, "ctrl": args.ctrl, "q_max": args.q_max,
+           "sections": "rectangle" if args.rectangle else "eq17"}
     for preset in ("patrol_boat", "sailing_ship"):
         base = getattr(dh.presets, preset)()
         rng = np.random.default_rng(args.seed)
         draws = [as_numpy(sample(base, rng, args.rel)) for _ in range(args.n)]
-        ok = [buildable(p, args.ctrl, args.q_min, args.q_max) for p in draws]
-        widest = [buildable(p, args.ctrl, args.q_min, args.q_max, one_widest=True) if good else False
-                  for p, good in zip(draws, ok)]
+        ok = [buildable(p, args.ctrl, args.q_min, args.q_max, rectangle=args.rectangle) for p in draws]
+        widest = [buildable(p, args.ctrl, args.q_min, args.q_max, one_widest=True, rectangle=args.rectangle)
+                  if good else False for p, good in zip(draws, ok)]
         out[preset] = {"draws": args.n, "bound_on_hull_share": float(np.mean(ok)),
                        "bound_with_one_widest_point": float(np.mean(widest))}
     print(json.dumps(out, indent=2))
