@@ -31,9 +31,10 @@ if "DIFFHULL_CACHE_DIR" not in os.environ:
     _CACHE = tempfile.mkdtemp(prefix="diffhull-test-cache-")
     os.environ["DIFFHULL_CACHE_DIR"] = _CACHE
     atexit.register(shutil.rmtree, _CACHE, True)
-jax.config.update("jax_compilation_cache_dir", os.environ["DIFFHULL_CACHE_DIR"])
-jax.config.update("jax_compilation_cache_max_size", 8 << 30)
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+if os.environ["DIFFHULL_CACHE_DIR"].lower() != "off":  # the CLI's way to turn it off
+    jax.config.update("jax_compilation_cache_dir", os.environ["DIFFHULL_CACHE_DIR"])
+    jax.config.update("jax_compilation_cache_max_size", 8 << 30)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 
 def _mapped_regions() -> int:
