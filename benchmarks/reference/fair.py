@@ -51,7 +51,8 @@ def _least_distance(H, A, b, G, h):
     """min ½cᵀHc, A c = b, G c ≤ h with the equalities eliminated (c = c₀ + Z w) and the
     reduced Hessian factored (ZᵀHZ = RᵀR): a least-distance programme in u = R w + R⁻ᵀZᵀHc₀,
     solved by NNLS (Lawson & Hanson, *Solving Least Squares Problems*, Ch. 23). Returns
-    ``c``, or None where the constraints are incompatible."""
+    ``(c, ok)``: ``ok`` False, and ``c`` the equalities' least-squares solution, where the
+    constraints are incompatible."""
     c0 = np.linalg.lstsq(A, b, rcond=None)[0]
     _, s, vt = np.linalg.svd(A)
     Z = vt[int(np.sum(s > 1e-12 * s[0])):].T
@@ -62,7 +63,7 @@ def _least_distance(H, A, b, G, h):
     norm = np.linalg.norm(E, axis=1)
     live = norm > 1e-10 * norm.max()  # rows constant on A c = b (implied by the equalities)
     if np.any(f[~live] < -1e-9):
-        return None
+        return c0, False
     E, f = E[live] / norm[live, None], f[live] / norm[live]
     M = np.vstack([-E.T, -f[None]])
     e = np.zeros(M.shape[0])
@@ -70,17 +71,17 @@ def _least_distance(H, A, b, G, h):
     v, _ = scipy.optimize.nnls(M, e, maxiter=50 * M.shape[1])
     r = M @ v - e
     if abs(r[-1]) < 1e-12:
-        return None
-    return c0 + Z @ scipy.linalg.solve_triangular(R, -r[:-1] / r[-1] - g)
+        return c0, False
+    return c0 + Z @ scipy.linalg.solve_triangular(R, -r[:-1] / r[-1] - g), True
 
 
 def _qp(H, A, b, G, h):
     """min ½cᵀHc, A c = b, G c ≤ h: `_least_distance`, then the KKT system of its active set,
     refined until the multipliers are ≥ 0 and every constraint holds."""
     n = H.shape[0]
-    c = _least_distance(H, A, b, G, h)
-    if c is None:
-        return np.linalg.lstsq(A, b, rcond=None)[0], False
+    c, ok = _least_distance(H, A, b, G, h)
+    if not ok:
+        return c, False
     active = list(np.nonzero(G @ c - h > -1e-7)[0])
     for _ in range(4 * G.shape[0]):
         Ga = G[active]
