@@ -10,12 +10,16 @@ left out, so a draw that fails here fails under ``curves="fair"`` with any fairn
 objective; the share that passes (``bound_on_hull_share``) bounds the hull share from
 above. ``bound_with_one_widest_point`` adds the waterline's one widest point at one of the
 fair waterline's candidate positions: nearly a bound (a fair waterline's widest point may
-also lie between the candidates). ``--rectangle`` asks the same with any section shape
-inside its box (S ≤ 2·T_n·b): what a station family fuller than Eq. (17)'s could reach.
+also lie between the candidates). ``--sections`` picks the stations' family: ``eq17``
+(the default), ``flat`` (Eq. (17) up to q_max and, fuller than that, a bottom leaving the
+keel at the deadrise angle and flattening towards the bilge, whose limit keeps only
+Eq. (17)'s power term: S ≤ 2·T_n·b·q_max/(q_max + 1) instead of Eq. (17)'s concave bound)
+or ``rectangle`` (any section shape inside its box, S ≤ 2·T_n·b): what station families
+fuller than Eq. (17)'s could reach.
 Independent of ``diffhull._fair``: NumPy/SciPy only (`benchmarks.reference`), the concave side of q ≤
 q_max as 41 tangents per station, SciPy's HiGHS.
 
-    python benchmarks/feasibility_bound.py [--n 200] [--rel 0.1] [--seed 0] [--ctrl 16] [--q-max 10] [--rectangle]
+    python benchmarks/feasibility_bound.py [--n 200] [--rel 0.1] [--seed 0] [--ctrl 16] [--q-max 10] [--sections eq17|flat|rectangle]
 """
 
 from __future__ import annotations
@@ -37,13 +41,16 @@ from benchmarks.reference.pipeline import as_numpy, profile_eval
 
 
 def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_widest: bool = False,
-              rectangle: bool = False) -> bool:
+              sections: str = "eq17") -> bool:
     """True where some pair of curves with ``n`` control points meets the constraints above;
     with ``one_widest``, also the waterline rising to a widest point at one of the fair
-    waterline's candidates (`benchmarks.reference.fair.WIDEST`) and falling after it. With
-    ``rectangle``, a station's only conditions are S ≤ 2·T_n·b and b inside the deckline:
-    any section shape inside its box, not Eq. (17)'s, whose fullest (q → ∞) leaves out the
-    deadrise wedge k·b²."""
+    waterline's candidates (`benchmarks.reference.fair.WIDEST`) and falling after it.
+    ``sections`` (see the module's docstring): with ``"rectangle"`` a station's only
+    conditions are S ≤ 2·T_n·b and b inside the deckline, any section shape inside its
+    box, not Eq. (17)'s, whose fullest (q → ∞) leaves out the deadrise wedge k·b²; with
+    ``"flat"`` the bound q ≤ q_max becomes Eq. (17)'s at k = 0."""
+    if sections not in ("eq17", "flat", "rectangle"):
+        raise ValueError(f"sections={sections!r}: expected 'eq17', 'flat' or 'rectangle'")
     knots = fair._static(n)[0]
     a_s, b_s, s_sac = fair.sac_equalities(p, n)
     a_w, b_w, s_wl = fair.waterline_equalities(p, n)
@@ -66,7 +73,7 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
          np.hstack([zero((tp.size, n)), -fair._basis(knots, tp)]),
          np.hstack([zero((xi.size, n)), s_wl * R])]
     h = [zero(shape.shape[0] + tp.size), yd]
-    if rectangle:
+    if sections == "rectangle":
         G.append(np.hstack([s_sac * R, -2 * tn[:, None] * s_wl * R]))
         h.append(zero(xi.size))
         return _feasible(np.vstack(G), np.concatenate(h), A, b, knots, n, tp, one_widest)
@@ -81,11 +88,13 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
         G.append(np.hstack([-(1 + q_min) * s_sac * R, slope[:, None] * s_wl * R]))
         h.append(-(q_min - 1) * k * bb**2 if q_min < 1 else zero(xi.size))
     # q ≤ q_max: (1 + q)·S ≤ 2q·T_n·b − (q − 1)·k·b², its concave right side as tangents
-    for b0 in np.linspace(0, 1, 41):
+    # (a flat bottom: the same at k = 0, one linear row)
+    k_full = np.zeros_like(k) if sections == "flat" else k
+    for b0 in np.linspace(0, 1, 41 if sections == "eq17" else 1):
         bb = b0 * yd
-        slope = 2 * q_max * tn - 2 * (q_max - 1) * k * bb
+        slope = 2 * q_max * tn - 2 * (q_max - 1) * k_full * bb
         G.append(np.hstack([(1 + q_max) * s_sac * R, -slope[:, None] * s_wl * R]))
-        h.append((q_max - 1) * k * bb**2)
+        h.append((q_max - 1) * k_full * bb**2)
     return _feasible(np.vstack(G), np.concatenate(h), A, b, knots, n, tp, one_widest)
 
 
@@ -114,17 +123,17 @@ def main() -> None:
     ap.add_argument("--ctrl", type=int, default=dh.DesignOptions().curve_ctrl)
     ap.add_argument("--q-min", type=float, default=dh.DesignOptions().station_q[0])
     ap.add_argument("--q-max", type=float, default=dh.DesignOptions().station_q[1])
-    ap.add_argument("--rectangle", action="store_true",
-                    help="stations need only S <= 2*T_n*b (any section inside its box)")
+    ap.add_argument("--sections", choices=("eq17", "flat", "rectangle"), default="eq17",
+                    help="the stations' family: Eq. (17); Eq. (17) then a flattening bottom; any section in its box")
     args = ap.parse_args()
     out = {"rel": args.rel, "seed": args.seed, "ctrl": args.ctrl, "q_max": args.q_max,
-           "sections": "rectangle" if args.rectangle else "eq17"}
+           "sections": args.sections}
     for preset in ("patrol_boat", "sailing_ship"):
         base = getattr(dh.presets, preset)()
         rng = np.random.default_rng(args.seed)
         draws = [as_numpy(sample(base, rng, args.rel)) for _ in range(args.n)]
-        ok = [buildable(p, args.ctrl, args.q_min, args.q_max, rectangle=args.rectangle) for p in draws]
-        widest = [buildable(p, args.ctrl, args.q_min, args.q_max, one_widest=True, rectangle=args.rectangle)
+        ok = [buildable(p, args.ctrl, args.q_min, args.q_max, sections=args.sections) for p in draws]
+        widest = [buildable(p, args.ctrl, args.q_min, args.q_max, one_widest=True, sections=args.sections)
                   if good else False for p, good in zip(draws, ok)]
         out[preset] = {"draws": args.n, "bound_on_hull_share": float(np.mean(ok)),
                        "bound_with_one_widest_point": float(np.mean(widest))}

@@ -198,9 +198,10 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     presets and `conftest.fuller_preset`'s variants, which fair curves build
     (tests/test_fair.py), and infeasible for the patrol boat with a deck 15 % narrower,
     which fair curves refuse (``test_fair_waterline_stays_inside_the_deckline``), with any
-    section shape too (``rectangle``). With 10 % less draught, which fair curves also refuse
+    section shape too (``sections="rectangle"``). With 10 % less draught, which fair curves also refuse
     (``test_fair_waterline_conflict_is_a_named_design_error``), Eq. (17)'s stations leave no
-    such pair of curves, sections filling their box would."""
+    such pair of curves; flat-bottomed ones (``"flat"``) and sections filling their box
+    would."""
     from benchmarks.feasibility_bound import buildable
     from benchmarks.reference.pipeline import as_numpy
 
@@ -213,6 +214,9 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     deck = base.deckline_halfbreadth
     narrow = dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, 0.85 * deck.value))
     assert not buildable(as_numpy(narrow), *args)
-    assert not buildable(as_numpy(narrow), *args, rectangle=True)
+    assert not buildable(as_numpy(narrow), *args, sections="rectangle")
     shallow = as_numpy(dataclasses.replace(base, draught=0.9 * float(base.draught)))
-    assert not buildable(shallow, *args) and buildable(shallow, *args, rectangle=True)
+    assert not buildable(shallow, *args)
+    assert buildable(shallow, *args, sections="flat") and buildable(shallow, *args, sections="rectangle")
+    with pytest.raises(ValueError, match="sections='box'"):
+        buildable(shallow, *args, sections="box")
