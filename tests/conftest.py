@@ -2,9 +2,13 @@ import os
 
 # The tests check values, not speed, and most of their time is XLA compiling programs that
 # run once: compile them at LLVM optimisation level 0 (a whole-pipeline gradient test: 40 s
-# -> 25 s). Set before JAX starts its CPU backend; a flag given in XLA_FLAGS is kept.
-if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+# -> 25 s) and with XLA:CPU's older kernel emitters, which emit the many small kernels of
+# these programs faster (the whole suite in place, one run each: 927 s -> 550 s). Set before
+# JAX starts its CPU backend; a flag given in XLA_FLAGS is kept.
+TEST_XLA_FLAGS = {"xla_backend_optimization_level": "0", "xla_cpu_use_fusion_emitters": "false"}
+for _flag, _value in TEST_XLA_FLAGS.items():
+    if _flag not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --{_flag}={_value}").strip()
 
 import atexit
 import dataclasses

@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import os
 
 import jax
 import numpy as np
@@ -359,7 +360,29 @@ def _differ(run, other):
     return [n for n in names if files.get(n) != other_files.get(n)] + (["stdout"] if out != other_out else [])
 
 
-def test_command_line_files_identical_with_and_without_exported_programs(tmp_path, monkeypatch, capsys, caplog):
+_EMITTERS = "DIFFHULL_TEST_FUSION_EMITTERS"
+
+
+def test_command_line_files_identical_with_and_without_exported_programs():
+    """The test below, in a new pytest process with XLA:CPU's fusion emitters on, as users
+    run them: `conftest.TEST_XLA_FLAGS` turns them off to compile faster, and the older
+    emitters compile the exported and the traced design to results that differ at
+    round-off (report.json up to 9e-13 relative), where the fusion emitters agree bitwise."""
+    import subprocess
+    import sys
+
+    flags = os.environ.get("XLA_FLAGS", "").replace("--xla_cpu_use_fusion_emitters=false", "")
+    env = dict(os.environ, XLA_FLAGS=(flags + " --xla_cpu_use_fusion_emitters=true").strip(), **{_EMITTERS: "1"})
+    here = f"{__file__}::test_files_identical_with_and_without_exported_programs_in_this_process"
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", here],
+                          env=env, capture_output=True, text=True, timeout=900, check=False,
+                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    assert proc.returncode == 0 and "1 passed" in proc.stdout, proc.stdout[-3000:] + proc.stderr[-2000:]
+
+
+@pytest.mark.skipif(os.environ.get(_EMITTERS) != "1",
+                    reason="run in a new process by test_command_line_files_identical_with_and_without_exported_programs")
+def test_files_identical_with_and_without_exported_programs_in_this_process(tmp_path, monkeypatch, capsys, caplog):
     """The same files from: no exported programs; exporting them; loading them in a new
     process (no tracing); and loading a damaged entry (traced again, nothing shown; the
     reason is logged at DEBUG level, and shown here should an entry be traced again)."""

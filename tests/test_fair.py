@@ -20,6 +20,7 @@ from diffhull._stations import build_stations
 from diffhull._waterline import solve_waterline
 
 FAIR = dh.DesignOptions(curves="fair")
+_SLOW = pytest.mark.slow
 
 
 _curves = eqx.filter_jit(solve_curves)
@@ -43,9 +44,14 @@ def _explicit(curve, lwl):
 def preset_curves(request):
     """The presets' fair curves, and those of `conftest.fuller_preset`'s variants (the SAC
     and waterline solved together)."""
-    name = request.param.split()[-1]
-    p = fuller_preset(name) if request.param.startswith("fuller") else getattr(dh.presets, name)()
+    p = _preset(request.param)
     return p, *_curves(p, FAIR)
+
+
+def _preset(label: str) -> dh.HullParameters:
+    """A preset by name, or `conftest.fuller_preset`'s variant of it ("fuller <name>")."""
+    name = label.split()[-1]
+    return fuller_preset(name) if label.startswith("fuller") else getattr(dh.presets, name)()
 
 
 def test_fair_curves_meet_table1_to_1e10(preset_curves):
@@ -177,12 +183,18 @@ _ordinates_tangent = jax.jit(lambda p, v, d: jax.jvp(lambda w: _ordinates(p, w),
 fuller variant (same shapes)."""
 
 
-def test_fair_curve_gradients_match_central_differences(preset_curves):
+@pytest.mark.parametrize("label", ["patrol_boat", "fuller patrol_boat", pytest.param("sailing_ship", marks=_SLOW),
+                                   pytest.param("fuller sailing_ship", marks=_SLOW)])
+def test_fair_curve_gradients_match_central_differences(label):
     """d(SAC and waterline ordinates)/d(every Table 1 scalar) by forward mode against central
-    differences, 1e-6 relative to the derivative's size. One jvp per parameter, not a
-    jacfwd: a vmapped jvp batches the QP's LAPACK solves, and jaxlib 0.10.2's batched
-    LAPACK kernels can deadlock XLA:CPU's thread pool on two cores (seen twice here)."""
-    p, _, _ = preset_curves
+    differences, 1e-6 relative to the derivative's size, where the SAC and waterline are
+    solved in turn (a preset) and together (its fuller variant). The default suite takes
+    the patrol boat, whose deadrise enters the station bounds (the sailing ship has none);
+    the sailing ship, with programs of its own to compile, runs with --slow. One jvp per
+    parameter, not a jacfwd: a vmapped jvp batches the QP's LAPACK solves, and jaxlib
+    0.10.2's batched LAPACK kernels can deadlock XLA:CPU's thread pool on two cores (seen
+    twice here)."""
+    p = _preset(label)
     v0 = jnp.asarray([float(getattr(p, n)) for n in SCALARS])
     for j, name in enumerate(SCALARS):
         h = 1e-6 * max(1.0, abs(float(v0[j])))
@@ -283,11 +295,12 @@ def test_fair_presets_keep_quadratic_stations_with_legs_and_meet_the_fit_toleran
     assert FAIR.n_ctrl == 9 and int(hull.status) == dh.STATUS.successful, float(np.max(hull.fits.max_distance))
 
 
-@pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
+@pytest.mark.parametrize("preset", ["patrol_boat", pytest.param("sailing_ship", marks=_SLOW)])
 def test_fair_curves_together_where_the_sac_alone_leaves_no_waterline(preset):
     """With 10 % more displacement no waterline for the SAC alone keeps every station
     buildable; the curves solved together do, and give a hull (the curves' constraints and
-    stations are checked on them by the tests over ``preset_curves``)."""
+    stations are checked on them by the tests over ``preset_curves``, both presets; the
+    sailing ship's case here, a program of its own, with --slow)."""
     p = fuller_preset(preset)
     sac, wl = _sac_then_waterline(p, FAIR)
     assert bool(sac.realistic) and not bool(wl.realistic & wl.converged)
