@@ -39,6 +39,8 @@ from benchmarks.feasibility import sample
 from benchmarks.reference import fair
 from benchmarks.reference.pipeline import as_numpy, profile_eval
 
+SECTIONS = ("eq17", "flat", "rectangle")
+
 
 def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_widest: bool = False,
               sections: str = "eq17") -> bool:
@@ -49,8 +51,8 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
     conditions are S ≤ 2·T_n·b and b inside the deckline, any section shape inside its
     box, not Eq. (17)'s, whose fullest (q → ∞) leaves out the deadrise wedge k·b²; with
     ``"flat"`` the bound q ≤ q_max becomes Eq. (17)'s at k = 0."""
-    if sections not in ("eq17", "flat", "rectangle"):
-        raise ValueError(f"sections={sections!r}: expected 'eq17', 'flat' or 'rectangle'")
+    if sections not in SECTIONS:
+        raise ValueError(f"sections={sections!r}: expected one of {SECTIONS}")
     knots = fair._static(n)[0]
     a_s, b_s, s_sac = fair.sac_equalities(p, n)
     a_w, b_w, s_wl = fair.waterline_equalities(p, n)
@@ -123,7 +125,7 @@ def main() -> None:
     ap.add_argument("--ctrl", type=int, default=dh.DesignOptions().curve_ctrl)
     ap.add_argument("--q-min", type=float, default=dh.DesignOptions().station_q[0])
     ap.add_argument("--q-max", type=float, default=dh.DesignOptions().station_q[1])
-    ap.add_argument("--sections", choices=("eq17", "flat", "rectangle"), default="eq17",
+    ap.add_argument("--sections", choices=SECTIONS, default="eq17",
                     help="the stations' family: Eq. (17); Eq. (17) then a flattening bottom; any section in its box")
     args = ap.parse_args()
     out = {"rel": args.rel, "seed": args.seed, "ctrl": args.ctrl, "q_max": args.q_max,

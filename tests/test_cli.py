@@ -371,8 +371,8 @@ def test_command_line_files_identical_with_and_without_exported_programs():
     import subprocess
     import sys
 
-    flags = os.environ.get("XLA_FLAGS", "").replace("--xla_cpu_use_fusion_emitters=false", "")
-    env = dict(os.environ, XLA_FLAGS=(flags + " --xla_cpu_use_fusion_emitters=true").strip(), **{_EMITTERS: "1"})
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if not f.startswith("--xla_cpu_use_fusion_emitters")]
+    env = dict(os.environ, XLA_FLAGS=" ".join([*flags, "--xla_cpu_use_fusion_emitters=true"]), **{_EMITTERS: "1"})
     here = f"{__file__}::test_files_identical_with_and_without_exported_programs_in_this_process"
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "-p", "no:cacheprovider", here],
                           env=env, capture_output=True, text=True, timeout=900, check=False,

@@ -198,10 +198,10 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     presets and `conftest.fuller_preset`'s variants, which fair curves build
     (tests/test_fair.py), and infeasible for the patrol boat with a deck 15 % narrower,
     which fair curves refuse (``test_fair_waterline_stays_inside_the_deckline``), with any
-    section shape too (``sections="rectangle"``). With 10 % less draught, which fair curves also refuse
-    (``test_fair_waterline_conflict_is_a_named_design_error``), Eq. (17)'s stations leave no
-    such pair of curves; flat-bottomed ones (``"flat"``) and sections filling their box
-    would."""
+    section shape too (``sections="rectangle"``). With 10 % less draught, which fair curves
+    also refuse (``test_fair_waterline_conflict_is_a_named_design_error``), Eq. (17)'s
+    stations leave no such pair of curves; flat-bottomed ones (``"flat"``) and sections
+    filling their box would."""
     from benchmarks.feasibility_bound import buildable
     from benchmarks.reference.pipeline import as_numpy
 
