@@ -32,7 +32,7 @@ from ._plots import plot_hull as plot_hull, plot_lines as plot_lines
 from ._params import DesignOptions as DesignOptions, HullParameters as HullParameters, Profile as Profile
 from ._sac import SAC as SAC
 from ._stations import Stations as Stations
-from ._sweep import SweepResult as SweepResult, design_of_experiments as design_of_experiments, sweep as sweep
+from ._sweep import SweepResult as SweepResult, batch as batch, design_of_experiments as design_of_experiments, sweep as sweep
 from ._waterline import Waterline as Waterline
 from . import resistance as resistance
 

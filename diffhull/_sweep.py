@@ -200,6 +200,30 @@ def _chunk_fn(options, with_hydro, objective, with_grad):
     return eqx.filter_jit(run)
 
 
+def batch(base: HullParameters, **columns) -> HullParameters:
+    """A batch of designs for `sweep` (or `jax.vmap` of `design`): every field of ``base``
+    repeated along a new leading axis, and the scalar fields named in ``columns`` one value
+    per design. ``dh.batch(p, lcb=[9.44, 9.5], x_max=[9.0, 9.1])`` is two designs; every
+    column is 1-D, all of one length n ≥ 1."""
+    if not isinstance(base, HullParameters):
+        raise TypeError(f"base must be a HullParameters, got {type(base).__name__}")
+    if not columns:
+        raise ValueError("batch() needs at least one column, e.g. batch(base, lcb=[9.44, 9.5])")
+    values = {}
+    for name, column in columns.items():
+        if name not in SCALAR_FIELDS:
+            raise ValueError(f"column {name!r} is not a scalar field of HullParameters; allowed: {', '.join(SCALAR_FIELDS)}")
+        values[name] = jnp.asarray(column, dtype=float)
+        if values[name].ndim != 1 or values[name].shape[0] < 1:
+            raise ValueError(f"column {name!r} has shape {values[name].shape}; allowed: 1-D with at least one value")
+    lengths = {name: v.shape[0] for name, v in values.items()}
+    n = next(iter(lengths.values()))
+    if any(size != n for size in lengths.values()):
+        raise ValueError(f"columns of different lengths: {lengths}; allowed: all of one length")
+    tiled = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x), (n,) + jnp.shape(x)), base)
+    return dataclasses.replace(tiled, **values)
+
+
 def design_of_experiments(
     base: HullParameters,
     ranges: dict[str, tuple[float, float]],
@@ -231,6 +255,4 @@ def design_of_experiments(
     lows = np.array([ranges[k][0] for k in names])
     highs = np.array([ranges[k][1] for k in names])
     values = qmc.scale(unit, lows, highs)
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x), (n,) + jnp.shape(x)), base)
-    changes = {k: jnp.asarray(values[:, i]) for i, k in enumerate(names)}
-    return dataclasses.replace(batch, **changes)
+    return batch(base, **{k: values[:, i] for i, k in enumerate(names)})

@@ -13,13 +13,6 @@ import pytest
 
 import diffhull as dh
 
-
-def _batch(base, **columns):
-    n = len(next(iter(columns.values())))
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), base)
-    return dataclasses.replace(batch, **{k: jnp.asarray(v, float) for k, v in columns.items()})
-
-
 LCB_LIMIT = 9.49
 CHUNK = 2  # one chunk size for every sweep below: one compilation of each program
 
@@ -37,7 +30,7 @@ def _strict(hull, h):
 def test_sweep_equals_a_loop_and_masks_failures():
     base = dh.presets.sailing_ship()
     lcbs = [9.47, 30.0, 9.50, float("nan"), 9.44]
-    res = dh.sweep(_batch(base, lcb=lcbs), chunk_size=CHUNK, progress=False)  # 3 chunks, the last padded
+    res = dh.sweep(dh.batch(base, lcb=lcbs), chunk_size=CHUNK, progress=False)  # 3 chunks, the last padded
     assert res.status.shape == (5,)
     assert res.status[1] != 0 and res.status[3] == dh.STATUS.invalid_input
     for i in (1, 3):
@@ -60,16 +53,16 @@ def test_sweep_objective_with_checks_survives_failed_designs():
     base = dh.presets.sailing_ship()
     # chunks of two: [ok, failed] mixed, [failed, failed] failures only, [ok, padding]
     lcbs = [9.47, 30.0, float("nan"), 30.0, 9.44]
-    res = dh.sweep(_batch(base, lcb=lcbs), objective=_strict, chunk_size=CHUNK, progress=False)
+    res = dh.sweep(dh.batch(base, lcb=lcbs), objective=_strict, chunk_size=CHUNK, progress=False)
     assert res.status[1] != 0 and res.status[3] != 0 and res.status[2] == dh.STATUS.invalid_input
     assert res.status[0] == 0 and res.status[4] == 0
     assert np.all(np.isnan(res.objective[[1, 2, 3]]))
     np.testing.assert_allclose(res.objective[[0, 4]], res.hydrostatics.wetted_area[[0, 4]], rtol=1e-14)
     # real errors still raise: a successful design (9.50) past the objective's limit
-    assert dh.sweep(_batch(base, lcb=[9.47, 9.50]), chunk_size=CHUNK, hydrostatics=False,
+    assert dh.sweep(dh.batch(base, lcb=[9.47, 9.50]), chunk_size=CHUNK, hydrostatics=False,
                     progress=False).status.tolist() == [0, 0]
     with pytest.raises(eqx.EquinoxRuntimeError, match="strict objective"):
-        dh.sweep(_batch(base, lcb=[9.47, 9.50]), objective=_strict, chunk_size=CHUNK, progress=False)
+        dh.sweep(dh.batch(base, lcb=[9.47, 9.50]), objective=_strict, chunk_size=CHUNK, progress=False)
 
 
 def test_sweep_objective_and_gradient():
@@ -77,7 +70,7 @@ def test_sweep_objective_and_gradient():
     the sweep's objective (the program of the test above: no second gradient program; the
     comparison with `jax.grad` of one design, to 1e-9, is the --slow test below)."""
     base = dh.presets.sailing_ship()
-    res = dh.sweep(_batch(base, lcb=[9.46, 9.48]), objective=_strict, gradient=True,
+    res = dh.sweep(dh.batch(base, lcb=[9.46, 9.48]), objective=_strict, gradient=True,
                    chunk_size=CHUNK, progress=False)
     assert np.all(res.status == 0)
     assert res.objective[1] == pytest.approx(float(res.hydrostatics.wetted_area[1]), rel=1e-14)
@@ -89,7 +82,7 @@ def test_sweep_objective_and_gradient():
         step = 1e-6 * abs(at[name])
         steps.append(step)
         rows += [dict(at, **{name: at[name] + step}), dict(at, **{name: at[name] - step})]
-    fd = dh.sweep(_batch(base, **{n: [r[n] for r in rows] for n in names}), objective=_strict,
+    fd = dh.sweep(dh.batch(base, **{n: [r[n] for r in rows] for n in names}), objective=_strict,
                   chunk_size=CHUNK, progress=False)
     assert np.all(fd.status == 0)
     for k, name in enumerate(names):
@@ -98,7 +91,7 @@ def test_sweep_objective_and_gradient():
         assert getattr(res.gradient, name)[1] == pytest.approx(want, rel=1e-7)  # measured 3e-9
     assert "d_objective/dlcb" in res.to_dict()
     with pytest.raises(ValueError, match="gradient=True needs an objective"):
-        dh.sweep(_batch(base, lcb=[9.46]), gradient=True)
+        dh.sweep(dh.batch(base, lcb=[9.46]), gradient=True)
     with pytest.raises(ValueError, match="leading"):
         dh.sweep(base)
 
@@ -109,7 +102,7 @@ def test_sweep_gradient_equals_jax_grad_of_one_design():
     to compile, about 55 s; the default test above checks it against central differences)."""
     base = dh.presets.sailing_ship()
     obj = lambda hull, h: h.wetted_area  # noqa: E731
-    res = dh.sweep(_batch(base, lcb=[9.46, 9.48]), objective=obj, gradient=True, progress=False)
+    res = dh.sweep(dh.batch(base, lcb=[9.46, 9.48]), objective=obj, gradient=True, progress=False)
     g = jax.grad(lambda p: dh.hydrostatics(dh.design(p, throw=False)).wetted_area)(
         dataclasses.replace(base, lcb=9.48))
     assert res.objective[1] == pytest.approx(float(res.hydrostatics.wetted_area[1]), rel=1e-14)
@@ -125,9 +118,7 @@ def test_sweep_shards_across_devices():
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
         assert len(jax.devices()) == 4, jax.devices()
         base = dh.presets.sailing_ship()
-        n = 6
-        batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), base)
-        batch = dataclasses.replace(batch, lcb=jnp.linspace(9.44, 9.50, n))
+        batch = dh.batch(base, lcb=jnp.linspace(9.44, 9.50, 6))
         # small static sizes: this only checks the sharding, and compiles in a subprocess
         opts = dh.DesignOptions(n_stations=5, n_ctrl=5, n_samples_under=8, n_samples_above=4,
                                 projection_steps=1, tolerance=1.0)
@@ -169,3 +160,25 @@ def test_design_of_experiments(method):
         dh.design_of_experiments(base, {"beam": (1, 2)}, 4)
     with pytest.raises(ValueError, match="low < high"):
         dh.design_of_experiments(base, {"lcb": (2, 1)}, 4)
+
+
+def test_batch_repeats_the_base_and_sets_the_columns():
+    """`dh.batch`: every leaf of the base on a new leading axis, the columns set, equal to
+    stacking the designs one by one; bad columns refused by name."""
+    base = dh.presets.patrol_boat()
+    got = dh.batch(base, lcb=[7.3, 7.4, 7.5], awp=np.array([30.0, 31.0, 32.0]))
+    one_by_one = [dataclasses.replace(base, lcb=lcb, awp=awp) for lcb, awp in ((7.3, 30.0), (7.4, 31.0), (7.5, 32.0))]
+    want = jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x, float) for x in xs]), *one_by_one)
+    for a, b in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want), strict=True):
+        assert a.shape == b.shape and a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="'beam' is not a scalar field"):
+        dh.batch(base, beam=[1.0, 2.0])
+    with pytest.raises(ValueError, match="different lengths: {'lcb': 2, 'awp': 3}"):
+        dh.batch(base, lcb=[7.3, 7.4], awp=[30.0, 31.0, 32.0])
+    with pytest.raises(ValueError, match=r"column 'lcb' has shape \(\)"):
+        dh.batch(base, lcb=7.3)
+    with pytest.raises(ValueError, match="at least one column"):
+        dh.batch(base)
+    with pytest.raises(TypeError, match="base must be a HullParameters"):
+        dh.batch({"lcb": 7.3}, lcb=[7.3])
