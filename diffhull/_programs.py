@@ -8,7 +8,8 @@ costs seconds, and the compilation of the deserialised program then hits JAX's
 persistent compilation cache. A missing, stale or unreadable entry is traced and
 exported again, silently (the reason goes to the ``diffhull._programs`` logger at DEBUG
 level); anything that cannot be exported runs as the plain jitted function. Results are
-those of the jitted function, bit for bit (tested).
+those of the jitted function, bit for bit with XLA:CPU's default flags (tested; with its
+older kernel emitters, ``--xla_cpu_use_fusion_emitters=false``, they differ at round-off).
 """
 
 from __future__ import annotations
