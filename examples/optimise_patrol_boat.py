@@ -100,8 +100,7 @@ for label, (options, free) in STUDIES.items():
 
 # %%
 scan = np.linspace(0.9, 1.1, 11)
-row = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (scan.size,) + jnp.shape(a)), base)
-row = dataclasses.replace(row, displacement=jnp.asarray(float(base.displacement) * scan))
+row = dh.batch(base, displacement=float(base.displacement) * scan)
 print("displacement / preset's:", " ".join(f"{s:5.2f}" for s in scan))
 for n_ctrl in (9, 13):
     status = dh.sweep(row, dh.DesignOptions(curves="fair", n_ctrl=n_ctrl), hydrostatics=False,
@@ -232,7 +231,7 @@ def optimise(label):
     for n, a, b, lo, hi in zip(names, x0, x_opt, lower, upper):
         at = " (at a bound)" if min(b - lo, hi - b) < 1e-6 * (hi - lo) else ""
         print(f"  {n:15s} {a:9.4f} -> {b:9.4f}   bounds [{lo:.4f}, {hi:.4f}]{at}")
-    return {"names": names, "x0": x0, "x_opt": x_opt, "history": history, "v0": v0,
+    return {"names": names, "x0": x0, "x_opt": x_opt, "f_opt": float(best["f"]), "history": history, "v0": v0,
             "evaluate": evaluate, "jacobian": jacobian, "options": options}
 
 
@@ -361,25 +360,25 @@ plt.show()
 # other side. The objective at x − h, x and x + h shows it.
 
 # %%
-def central_differences(study, x):
-    g = np.asarray(study["jacobian"](jnp.asarray(x)))[0]
+def neighbours(study, x):
+    """Per variable: the step h and the objective at x − h and x + h."""
     rows = []
     for i in range(x.size):
         h = 1e-5 * max(abs(x[i]), 1.0)
         e = np.zeros_like(x)
         e[i] = h
-        fm, fp = (float(study["evaluate"](jnp.asarray(x + s * e))[0][0]) for s in (-1, 1))
-        rows.append((g[i], (fp - fm) / (2 * h), fm, fp))
+        rows.append((h, *(float(study["evaluate"](jnp.asarray(x + s * e))[0][0]) for s in (-1, 1))))
     return rows
 
 
-f_opt = float(fair["evaluate"](jnp.asarray(fair["x_opt"]))[0][0])
+gradient = np.asarray(fair["jacobian"](jnp.asarray(fair["x0"])))[0]
 print(f"{'variable':15s} {'diffhull':>12s} {'central FD':>12s}  rel. error   at the fair start")
-for n, (g, fd, _, _) in zip(fair["names"], central_differences(fair, fair["x0"])):
+for n, g, (h, fm, fp) in zip(fair["names"], gradient, neighbours(fair, fair["x0"])):
+    fd = (fp - fm) / (2 * h)
     print(f"{n:15s} {g:12.6g} {fd:12.6g}  {abs(g - fd) / max(abs(fd), 1e-12):.1e}")
 print(f"\n{'variable':15s} {'f(x - h)':>10s} {'f(x)':>10s} {'f(x + h)':>10s}   at the fair optimum")
-for n, (_, _, fm, fp) in zip(fair["names"], central_differences(fair, fair["x_opt"])):
-    print(f"{n:15s} {fm:10.5f} {f_opt:10.5f} {fp:10.5f}")
+for n, (_, fm, fp) in zip(fair["names"], neighbours(fair, fair["x_opt"])):
+    print(f"{n:15s} {fm:10.5f} {fair['f_opt']:10.5f} {fp:10.5f}")
 
 # %% [markdown]
 # ## Vmapped sweeps: where each method builds a hull, over LCB × XMAX (±10 %)
@@ -394,8 +393,7 @@ n_grid = 4 if QUICK else 15
 lcbs = float(base.lcb) * np.linspace(0.9, 1.1, n_grid)
 xmaxs = float(base.x_max) * np.linspace(0.9, 1.1, n_grid)
 LCB, XMAX = np.meshgrid(lcbs, xmaxs, indexing="ij")
-grid = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (LCB.size,) + jnp.shape(a)), base)
-grid = dataclasses.replace(grid, lcb=jnp.asarray(LCB.ravel()), x_max=jnp.asarray(XMAX.ravel()))
+grid = dh.batch(base, lcb=LCB.ravel(), x_max=XMAX.ravel())
 results = {}
 for label in ("paper", "fair"):
     t = time.perf_counter()
