@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from jaxtyping import ArrayLike, Float
 
 from ._design import design
 from ._errors import STATUS
@@ -200,7 +201,7 @@ def _chunk_fn(options, with_hydro, objective, with_grad):
     return eqx.filter_jit(run)
 
 
-def batch(base: HullParameters, **columns) -> HullParameters:
+def batch(base: HullParameters, **columns: Float[ArrayLike, " n"]) -> HullParameters:
     """A batch of designs for `sweep` (or `jax.vmap` of `design`): every field of ``base``
     repeated along a new leading axis, and the scalar fields named in ``columns`` one value
     per design. ``dh.batch(p, lcb=[9.44, 9.5], x_max=[9.0, 9.1])`` is two designs; every
