@@ -89,14 +89,13 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
         slope = 2 * q_min * tn - 2 * (q_min - 1) * k * bb
         G.append(np.hstack([-(1 + q_min) * s_sac * R, slope[:, None] * s_wl * R]))
         h.append(-(q_min - 1) * k * bb**2 if q_min < 1 else zero(xi.size))
-    # q ≤ q_max: (1 + q)·S ≤ 2q·T_n·b − (q − 1)·k·b², its concave right side as tangents
-    # (a flat bottom: the same at k = 0, one linear row)
-    k_full = np.zeros_like(k) if sections == "flat" else k
-    for b0 in np.linspace(0, 1, 41 if sections == "eq17" else 1):
+    # q ≤ q_max: (1 + q)·S ≤ 2q·T_n·b − (q − 1)·k·b², its concave right side as tangents;
+    # a flat bottom's is the same at k = 0, which is its tangent at b = 0 alone
+    for b0 in (np.linspace(0, 1, 41) if sections == "eq17" else [0.0]):
         bb = b0 * yd
-        slope = 2 * q_max * tn - 2 * (q_max - 1) * k_full * bb
+        slope = 2 * q_max * tn - 2 * (q_max - 1) * k * bb
         G.append(np.hstack([(1 + q_max) * s_sac * R, -slope[:, None] * s_wl * R]))
-        h.append((q_max - 1) * k_full * bb**2)
+        h.append((q_max - 1) * k * bb**2)
     return _feasible(np.vstack(G), np.concatenate(h), A, b, knots, n, tp, one_widest)
 
 
