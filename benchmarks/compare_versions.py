@@ -1,11 +1,11 @@
 """This working tree against a git revision, side by side in one process.
 
-    python benchmarks/compare_versions.py [--base HEAD] [--batch 100] [--rounds 3] [--only TEXT ...]
+    python benchmarks/compare_versions.py [--base HEAD] [--batch 100] [--rounds 3] [--curves paper|fair] [--only TEXT ...]
 
 The revision's ``diffhull/`` is extracted (``git archive``) into a temporary folder as the
 package ``diffhull_base`` (the package imports itself relatively), so both versions run in
 the same process, interleaved round by round: a slow spell of the machine hits both.
-Timed on the sailing ship, default options: the fit stage and the gradient of its control
+Timed on the sailing ship, default options (``--curves fair`` for the fair curves): the fit stage and the gradient of its control
 points (batch of stations), a single design and a vmapped batch, hydrostatics forward, one
 reverse-mode gradient, the jacrev of 10 fields, and Michell's wave resistance of a design
 with its gradient; on the Wigley hull, Michell's 21-speed curve, one speed and its gradient
@@ -40,11 +40,11 @@ def _extract(rev: str, into: Path) -> None:
     (into / "diffhull").rename(into / "diffhull_base")
 
 
-def _cases(dh, batch_size: int):
+def _cases(dh, batch_size: int, curves: str = "paper"):
     fit_mod = importlib.import_module(dh.__name__ + "._fit")
     design_fn = importlib.import_module(dh.__name__ + "._design")._design
     bs = importlib.import_module(dh.__name__ + "._bspline")
-    p, o = dh.presets.sailing_ship(), dh.DesignOptions()
+    p, o = dh.presets.sailing_ship(), dh.DesignOptions(curves=curves)
     batch = copies(p, batch_size)
     st = copies(dh.design(p, o).stations, batch_size)
     span = bs.SpanPolynomials(bs.clamped_uniform_knots(o.n_ctrl, o.fit_degree), o.fit_degree)
@@ -80,6 +80,7 @@ def main():
     ap.add_argument("--base", default="HEAD")
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--curves", choices=("paper", "fair"), default="paper")
     ap.add_argument("--only", nargs="+", metavar="TEXT", help="only the cases whose names contain a TEXT")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="diffhull-base-"))
@@ -88,7 +89,7 @@ def main():
         sys.path.insert(0, str(tmp))
         sys.path.insert(0, str(ROOT))
         versions = {"base": importlib.import_module("diffhull_base"), "new": importlib.import_module("diffhull")}
-        cases = {tag: {k: v for k, v in _cases(dh, args.batch).items()
+        cases = {tag: {k: v for k, v in _cases(dh, args.batch, args.curves).items()
                        if not args.only or any(text in k for text in args.only)}
                  for tag, dh in versions.items()}
         results = {tag: {k: jax.block_until_ready(f(*a)) for k, (f, a) in c.items()} for tag, c in cases.items()}
@@ -100,7 +101,7 @@ def main():
                     times[tag][k].append(best(lambda: f(*a), repeat=2 if "hulls" in k or "vmap" in k else 4))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    print(f"base = {args.base}, new = working tree; best of {args.rounds} interleaved rounds")
+    print(f"base = {args.base}, new = working tree, curves={args.curves}; best of {args.rounds} interleaved rounds")
     for k in cases["base"]:
         b, n = min(times["base"][k]), min(times["new"][k])
         rb, rn = jax.tree_util.tree_leaves(results["base"][k]), jax.tree_util.tree_leaves(results["new"][k])

@@ -31,29 +31,60 @@ def unit_rows(rows, rhs):
     return rows / s[..., None], rhs / s
 
 
-def lu_solve(M: Float[Array, "m m"], rhs: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
-    """``M⁻¹ rhs`` by Gaussian elimination with partial pivoting (Golub & Van Loan,
-    Alg. 3.4.1) and back substitution; a singular ``M`` gives non-finite entries."""
+def lu_factor_solve(M: Float[Array, "m m"], rhs: Float[Array, "m ..."]):
+    """``(M⁻¹ rhs, factors)`` by Gaussian elimination with partial pivoting (Golub & Van
+    Loan, Alg. 3.4.1) and back substitution; ``factors`` (the upper triangle, each step's
+    pivot row and multipliers) solve for further right sides with `lu_apply`. A singular
+    ``M`` gives non-finite entries."""
     m = M.shape[0]
     idx = jnp.arange(m)
 
     def eliminate(k, carry):
-        M, r = carry
+        M, r, pivots, mult = carry
         piv = jnp.argmax(jnp.where(idx >= k, jnp.abs(M[:, k]), -1.0))
-        perm = jnp.where(idx == k, piv, jnp.where(idx == piv, k, idx))
+        perm = _swap(idx, k, piv)
         M, r = M[perm], r[perm]
         f = jnp.where(idx > k, M[:, k] / M[k, k], 0.0)
         M = M - f[:, None] * M[k]
         r = r - f.reshape((m,) + (1,) * (r.ndim - 1)) * r[k]
-        return M, r
+        return M, r, pivots.at[k].set(piv), mult.at[k].set(f)
 
-    U, y = jax.lax.fori_loop(0, m, eliminate, (M, rhs))
+    init = (M, rhs, jnp.zeros(m, idx.dtype), jnp.zeros_like(M))
+    U, y, pivots, mult = jax.lax.fori_loop(0, m, eliminate, init)
+    return _back_substitute(U, y), (U, pivots, mult)
+
+
+def _swap(idx, k, piv):
+    return jnp.where(idx == k, piv, jnp.where(idx == piv, k, idx))
+
+
+def _back_substitute(U, y):
+    m = U.shape[0]
 
     def substitute(i, x):
         k = m - 1 - i
         return x.at[k].set((y[k] - U[k] @ x) / U[k, k])
 
     return jax.lax.fori_loop(0, m, substitute, jnp.zeros_like(y))
+
+
+def lu_apply(factors, rhs: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+    """``M⁻¹ rhs`` from `lu_factor_solve`'s factors of ``M``: its eliminations repeated on
+    ``rhs``, then back substitution (the same arithmetic, so the same result)."""
+    U, pivots, mult = factors
+    m = U.shape[0]
+    idx = jnp.arange(m)
+
+    def eliminate(k, r):
+        r = r[_swap(idx, k, pivots[k])]
+        return r - mult[k].reshape((m,) + (1,) * (r.ndim - 1)) * r[k]
+
+    return _back_substitute(U, jax.lax.fori_loop(0, m, eliminate, rhs))
+
+
+def lu_solve(M: Float[Array, "m m"], rhs: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+    """``M⁻¹ rhs`` (`lu_factor_solve`); a singular ``M`` gives non-finite entries."""
+    return lu_factor_solve(M, rhs)[0]
 
 
 def householder_qr(M: Float[Array, "n k"]) -> tuple[Float[Array, "n n"], Float[Array, "k k"]]:
@@ -131,11 +162,25 @@ def _kkt(H, A, b, G, h, keep):
     return sol[:n], lam
 
 
+def _infeasible(G, h, z):
+    """Whether ``z ≥ 0`` is a Farkas certificate that ``G u ≤ h`` has no solution:
+    ``Gᵀz ≈ 0`` with ``hᵀz < 0`` (then ``zᵀ(G u − h) > 0`` for every bounded u, so some row is
+    violated by about ``−hᵀz / Σz``). The interior point's multipliers approach one on an
+    infeasible QP while its primal residual stalls. The margin 1e-6 lies far above
+    `solve_qp`'s feasibility test `TOL`, so a QP stopped here fails that test anyway."""
+    total = jnp.sum(z)
+    return (jnp.max(jnp.abs(G.T @ z)) <= 1e-9 * total) & (h @ z <= -1e-6 * total)
+
+
 def _interior_point(Q, q, G, h):
     """Mehrotra predictor–corrector primal–dual interior point for the strictly convex
     ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), until converged or
-    `IP_STEPS` steps (under vmap, until every lane has; a converged lane stops moving). Returns ``(s, z)``, the slacks and multipliers
-    of the inequalities, from which `solve_qp` takes the active set."""
+    `IP_STEPS` steps, or until its multipliers prove the constraints infeasible
+    (`_infeasible`), or it stalls on the boundary; under vmap until every lane has stopped,
+    a stopped lane no longer moving. The normal-equations matrix is factored once per step
+    for both the predictor and the corrector. Returns ``(s, z, steps)``: the slacks and
+    multipliers of the inequalities, from which `solve_qp` takes the active set, and the
+    steps taken."""
     m = G.shape[0]
     u0 = lu_solve(Q, -q)
     s0 = h - G @ u0
@@ -145,13 +190,12 @@ def _interior_point(Q, q, G, h):
     def residuals(u, s, z):
         return Q @ u + q + G.T @ z, G @ u + s - h
 
-    def direction(u, s, z, rd, rp, rc):
-        w = z / s
-        lhs = Q + G.T @ (w[:, None] * G)
-        du = lu_solve(lhs, -rd - G.T @ ((z * rp - rc) / s))
+    def rhs(s, z, rd, rp, rc):  # of the reduced (normal-equations) Newton system
+        return -rd - G.T @ ((z * rp - rc) / s)
+
+    def direction(du, s, z, rp, rc):
         ds = -rp - G @ du
-        dz = (-rc - z * ds) / s
-        return du, ds, dz
+        return du, ds, (-rc - z * ds) / s
 
     def max_step(v, dv):
         ratio = jnp.where(dv < 0, -v / jnp.where(dv < 0, dv, -1.0), jnp.inf)
@@ -161,24 +205,32 @@ def _interior_point(Q, q, G, h):
         i, u, s, z, done = state
         rd, rp = residuals(u, s, z)
         mu = s @ z / m
-        du, ds, dz = direction(u, s, z, rd, rp, s * z)
+        lhs = Q + G.T @ ((z / s)[:, None] * G)
+        rc = s * z
+        du, factors = lu_factor_solve(lhs, rhs(s, z, rd, rp, rc))  # predictor
+        du, ds, dz = direction(du, s, z, rp, rc)
         a = jnp.minimum(max_step(s, ds), max_step(z, dz))
         mu_aff = (s + a * ds) @ (z + a * dz) / m
         sigma = (mu_aff / mu) ** 3
-        du, ds, dz = direction(u, s, z, rd, rp, s * z + ds * dz - sigma * mu)
+        rc = s * z + ds * dz - sigma * mu
+        du = lu_apply(factors, rhs(s, z, rd, rp, rc))  # corrector, the same factors
+        du, ds, dz = direction(du, s, z, rp, rc)
         a = 0.99 * jnp.minimum(max_step(s, ds), max_step(z, dz))
         new = (u + a * du, s + a * ds, z + a * dz)
         nrd, nrp = residuals(*new)
         conv = (jnp.max(jnp.abs(nrd)) < 1e-12) & (jnp.max(jnp.abs(nrp)) < 1e-12) & (new[1] @ new[2] / m < 1e-13)
         keep = done | ~jnp.all(jnp.isfinite(new[0]))
         u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
-        return i + 1, u, s, z, done | conv
+        # a slack at ~0 with no complementarity left (e.g. two rows that pin a value, so no
+        # strict interior): later steps no longer change which rows are active
+        stalled = (jnp.min(new[1]) < 1e-20) & (new[1] @ new[2] / m < 1e-20)
+        return i + 1, u, s, z, done | conv | stalled | _infeasible(G, h, new[2])
 
     def running(state):
         return (state[0] < IP_STEPS) & ~state[-1]
 
-    _, _, s, z, _ = jax.lax.while_loop(running, step, (0, u0, s0, z0, jnp.asarray(False)))
-    return s, z
+    steps, _, s, z, _ = jax.lax.while_loop(running, step, (0, u0, s0, z0, jnp.asarray(False)))
+    return s, z, steps
 
 
 def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
@@ -196,7 +248,7 @@ def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, 
     # a row that the equalities already fix (e.g. y ≥ 0 where an end value is 0) is
     # 0 ≤ ±rounding in the null space: drop it from the interior point
     fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
-    s, z = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
+    s, z, _ = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
     z = jnp.where(fixed, 0.0, z)
     keep = _independent(qa[:, :ne], G, z - s, z > s)
     c, lam = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
