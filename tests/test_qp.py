@@ -55,17 +55,25 @@ def _boxed_qp(lo_x0):
     return H, A, b, G, h
 
 
+def _reduced_interior_point(H, A, b, G, h):
+    """`_qp._interior_point` on the QP reduced to the null space of its equalities, as
+    `solve_qp` runs it: its step count and whether its multipliers certify infeasibility."""
+    ne = A.shape[0]
+    qa, ra = _qp.householder_qr(A.T)
+    Z, c0 = qa[:, ne:], qa[:, :ne] @ _qp.lu_solve(ra.T, b)
+    _, z, steps = _qp._interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), G @ Z, h - G @ c0)
+    return steps, _qp._infeasible(G @ Z, h - G @ c0, z)
+
+
 def test_interior_point_stops_on_a_farkas_certificate():
     """An infeasible QP stops well before `IP_STEPS` with a certificate (z ≥ 0, Gᵀz ≈ 0,
     hᵀz < 0 in the null space of the equalities) and is reported not optimal; a feasible one
     still converges to the closed form."""
     def run(lo):
         H, A, b, G, h = _boxed_qp(lo)
-        Z = jnp.array([[1.0], [-1.0]]) / np.sqrt(2.0)  # null space of A
-        c0 = jnp.array([0.5, 0.5])
-        _, z, steps = _qp._interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), G @ Z, h - G @ c0)
+        steps, certified = _reduced_interior_point(H, A, b, G, h)
         c, ok, _ = _qp.solve_qp(_qp.QP(H, A, b, G, h))
-        return steps, _qp._infeasible(G @ Z, h - G @ c0, z), c, ok
+        return steps, certified, c, ok
 
     steps, certified, _, ok = jax.jit(run)(3.0)
     assert bool(certified) and not bool(ok)
@@ -100,10 +108,7 @@ def test_interior_point_stops_where_pinned_rows_leave_no_interior():
     H, A, b, G, h = (jnp.asarray(np.stack(v)) for v in zip(*probs))
 
     def run(H, A, b, G, h):
-        qa, ra = _qp.householder_qr(A.T)
-        Z, c0 = qa[:, 1:], qa[:, :1] @ _qp.lu_solve(ra.T, b)
-        steps = _qp._interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), G @ Z, h - G @ c0)[2]
-        return (steps, *_qp.solve_qp(_qp.QP(H, A, b, G, h))[:2])
+        return (_reduced_interior_point(H, A, b, G, h)[0], *_qp.solve_qp(_qp.QP(H, A, b, G, h))[:2])
 
     steps, c, ok = (np.asarray(v) for v in jax.jit(jax.vmap(run))(H, A, b, G, h))
     assert np.sum(steps >= _qp.IP_STEPS) <= count // 20  # 38 of 400 without the stall test
