@@ -1,18 +1,20 @@
 """This working tree against a git revision, side by side in one process.
 
-    python benchmarks/compare_versions.py [--base HEAD] [--batch 100] [--rounds 3] [--curves paper|fair] [--only TEXT ...]
+    python benchmarks/compare_versions.py [--base HEAD] [--batch 100] [--rounds 3]
+        [--curves paper|fair] [--only TEXT ...]
 
 The revision's ``diffhull/`` is extracted (``git archive``) into a temporary folder as the
 package ``diffhull_base`` (the package imports itself relatively), so both versions run in
 the same process, interleaved round by round: a slow spell of the machine hits both.
-Timed on the sailing ship, default options (``--curves fair`` for the fair curves): the fit stage and the gradient of its control
-points (batch of stations), a single design and a vmapped batch, hydrostatics forward, one
-reverse-mode gradient, the jacrev of 10 fields, and Michell's wave resistance of a design
-with its gradient; on the Wigley hull, Michell's 21-speed curve, one speed and its gradient
-(the curve's "max rel. diff" is the default quadrature's error against the base's
-values). Prints the best time of each and the
-ratio base ÷ new, then the largest relative difference of the results. ``--only`` keeps the
-cases whose names contain one of the given texts (e.g. ``--only jacrev "design, one"``).
+Timed on the sailing ship, default options (``--curves fair``: the fair curves): the fit
+stage and the gradient of its control points (batch of stations), a single design and a
+vmapped batch, hydrostatics forward, one reverse-mode gradient, the jacrev of 10 fields,
+and Michell's wave resistance of a design with its gradient; on the Wigley hull,
+Michell's 21-speed curve, one speed and its gradient (the curve's "max rel. diff" is the
+default quadrature's error against the base's values). Prints the best time of each and
+the ratio base ÷ new, then the largest relative difference of the results. ``--only``
+keeps the cases whose names contain one of the given texts (e.g. ``--only jacrev
+"design, one"``).
 """
 
 from __future__ import annotations
