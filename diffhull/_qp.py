@@ -176,11 +176,11 @@ def _interior_point(Q, q, G, h):
     """Mehrotra predictor–corrector primal–dual interior point for the strictly convex
     ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), until converged or
     `IP_STEPS` steps, or until its multipliers prove the constraints infeasible
-    (`_infeasible`), or it stalls on the boundary; under vmap until every lane has stopped,
-    a stopped lane no longer moving. The normal-equations matrix is factored once per step
-    for both the predictor and the corrector. Returns ``(s, z, steps)``: the slacks and
-    multipliers of the inequalities, from which `solve_qp` takes the active set, and the
-    steps taken."""
+    (`_infeasible`), it stalls on the boundary or it takes a non-finite step; under vmap
+    until every lane has stopped, a stopped lane no longer moving. The normal-equations
+    matrix is factored once per step for both the predictor and the corrector. Returns
+    ``(s, z, steps)``: the slacks and multipliers of the inequalities, from which
+    `solve_qp` takes the active set, and the steps taken."""
     m = G.shape[0]
     u0 = lu_solve(Q, -q)
     s0 = h - G @ u0
@@ -219,12 +219,14 @@ def _interior_point(Q, q, G, h):
         new = (u + a * du, s + a * ds, z + a * dz)
         nrd, nrp = residuals(*new)
         conv = (jnp.max(jnp.abs(nrd)) < 1e-12) & (jnp.max(jnp.abs(nrp)) < 1e-12) & (new[1] @ new[2] / m < 1e-13)
-        keep = done | ~jnp.all(jnp.isfinite(new[0]))
+        # a non-finite step keeps the iterate, and would recur identically every step after
+        broken = ~jnp.all(jnp.isfinite(new[0]))
+        keep = done | broken
         u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
         # a slack at ~0 with no complementarity left (e.g. two rows that pin a value, so no
         # strict interior): later steps no longer change which rows are active
         stalled = (jnp.min(new[1]) < 1e-20) & (new[1] @ new[2] / m < 1e-20)
-        return i + 1, u, s, z, done | conv | stalled | _infeasible(G, h, new[2])
+        return i + 1, u, s, z, done | conv | broken | stalled | _infeasible(G, h, new[2])
 
     def running(state):
         return (state[0] < IP_STEPS) & ~state[-1]

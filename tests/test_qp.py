@@ -126,3 +126,17 @@ def _slsqp(H, A, b, G, h):
     ref = minimize(lambda c: 0.5 * c @ H @ c, np.zeros(H.shape[0]), jac=lambda c: H @ c, method="SLSQP",
                    constraints=[eq, ineq], options={"ftol": 1e-15, "maxiter": 500})
     return ref.x
+
+
+def test_interior_point_stops_at_a_non_finite_step():
+    """c0 ≤ c1 ≤ c2 ≤ c3 with c1 ≤ c0 and Σc = 1: every row active at the optimum (all
+    0.25). Its steps turn non-finite early; the iterate is then kept, and the loop stops
+    rather than repeat the same step to `IP_STEPS`. The KKT solve still gives the optimum."""
+    H, A, b = jnp.eye(4), jnp.ones((1, 4)), jnp.array([1.0])
+    G = jnp.array([[1.0, -1, 0, 0], [0, 1, -1, 0], [0, 0, 1, -1], [-1.0, 1, 0, 0]])
+    h = jnp.zeros(4)
+    steps = jax.jit(_reduced_interior_point)(H, A, b, G, h)[0]
+    c, ok, _ = jax.jit(lambda *a: _qp.solve_qp(_qp.QP(*a)))(H, A, b, G, h)
+    assert int(steps) < _qp.IP_STEPS // 2
+    assert bool(ok)
+    np.testing.assert_allclose(np.asarray(c), 0.25, atol=1e-12)
