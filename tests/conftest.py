@@ -14,7 +14,9 @@ import atexit
 import dataclasses
 import gc
 import shutil
+import sys
 import tempfile
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -23,6 +25,10 @@ import pytest
 import diffhull as dh
 
 jax.config.update("jax_enable_x64", True)
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # benchmarks/ (the reference implementation) is not installed
+    sys.path.insert(0, str(ROOT))
 
 # One persistent compilation cache for the whole run, shared by the pytest-xdist workers:
 # a program one worker compiled (a preset's design, its hydrostatics) is read, not compiled

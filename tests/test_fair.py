@@ -13,26 +13,20 @@ from scipy.interpolate import BSpline
 from scipy.optimize import LinearConstraint, minimize, nnls
 
 import diffhull as dh
+from benchmarks.reference import fair_sequential
 from diffhull import _qp
 from diffhull._design import solve_curves
 from diffhull._sac import solve_sac
-from diffhull._stations import build_stations
-from diffhull._waterline import solve_waterline
 
 FAIR = dh.DesignOptions(curves="fair")
 _SLOW = pytest.mark.slow
 
 
-_curves = eqx.filter_jit(solve_curves)
-
-
-@eqx.filter_jit
-def _sac_then_waterline(p, options):
-    sac = solve_sac(p, options)
-    return sac, solve_waterline(p, options, sac=sac)
-
-
-_stations = eqx.filter_jit(build_stations)
+def _hull(p: dh.HullParameters) -> dh.Hull:
+    """The fair design of ``p``: its curves and stations come from the one compiled design
+    program per parameter structure, which the other fair tests (and tests/test_reference.py)
+    share, rather than from programs of the stages alone."""
+    return dh.design(p, FAIR, throw=False)
 
 
 def _explicit(curve, lwl):
@@ -45,7 +39,7 @@ def preset_curves(request):
     """The presets' fair curves, and those of `conftest.fuller_preset`'s variants (the SAC
     and waterline solved together)."""
     p = _preset(request.param)
-    return p, *_curves(p, FAIR)
+    return p, _hull(p)
 
 
 def _preset(label: str) -> dh.HullParameters:
@@ -57,7 +51,8 @@ def _preset(label: str) -> dh.HullParameters:
 def test_fair_curves_meet_table1_to_1e10(preset_curves):
     """Area, moment, end values, end slopes and the SAC's zero slope at XMAX, checked by
     SciPy's adaptive quadrature and derivatives of the explicit spline y(x)."""
-    p, sac, wl = preset_curves
+    p, hull = preset_curves
+    sac, wl = hull.sac, hull.waterline
     L = float(p.lwl)
     assert bool(sac.converged) and bool(sac.realistic)
     assert bool(wl.converged) and bool(wl.realistic)
@@ -93,8 +88,8 @@ def test_fair_curves_meet_table1_to_1e10(preset_curves):
 
 def test_fair_stations_are_buildable(preset_curves):
     """The station conditions of Sec. 3.3 hold at every station of both presets."""
-    p, sac, wl = preset_curves
-    stations = _stations(p, sac, wl, FAIR)
+    _, hull = preset_curves
+    stations = hull.stations
     assert np.all(np.asarray(stations.problem) == 0)
     q = np.asarray(stations.q)[1:-1]
     lo, hi = FAIR.station_q
@@ -172,13 +167,21 @@ SCALARS = ("displacement", "lcb", "x_max", "sac_angle_aft", "sac_angle_fore", "l
            "wl_angle_aft", "wl_angle_fore", "draught")
 
 
-def _ordinates(p, values):
-    q = dataclasses.replace(p, **dict(zip(SCALARS, values)))
-    sac, wl = _curves(q, FAIR)
+def _with(p, values):
+    return dataclasses.replace(p, **dict(zip(SCALARS, values)))
+
+
+def _ordinates(sac, wl):
     return jnp.concatenate([sac.control_points[:, 1], wl.control_points[:, 1]])
 
 
-_ordinates_tangent = jax.jit(lambda p, v, d: jax.jvp(lambda w: _ordinates(p, w), (v,), (d,))[1])
+def _design_ordinates(p, values):
+    hull = _hull(_with(p, values))
+    return np.asarray(_ordinates(hull.sac, hull.waterline))
+
+
+_ordinates_tangent = jax.jit(
+    lambda p, v, d: jax.jvp(lambda w: _ordinates(*solve_curves(_with(p, w), FAIR)), (v,), (d,))[1])
 """Module level, with the hull an argument: one compiled program serves a preset and its
 fuller variant (same shapes)."""
 
@@ -199,7 +202,7 @@ def test_fair_curve_gradients_match_central_differences(label):
     for j, name in enumerate(SCALARS):
         h = 1e-6 * max(1.0, abs(float(v0[j])))
         e = jnp.zeros_like(v0).at[j].set(h)
-        fd = (np.asarray(_ordinates(p, v0 + e)) - np.asarray(_ordinates(p, v0 - e))) / (2 * h)
+        fd = (_design_ordinates(p, v0 + e) - _design_ordinates(p, v0 - e)) / (2 * h)
         scale = max(np.max(np.abs(fd)), 1e-3)
         column = np.asarray(_ordinates_tangent(p, v0, jnp.zeros_like(v0).at[j].set(1.0)))
         assert np.max(np.abs(column - fd)) < 1e-6 * scale + 1e-7, name
@@ -219,7 +222,8 @@ def test_fair_vmap_equals_loop_and_calls_no_lapack():
     assert "custom_call" not in text and "lapack" not in text.lower()
     sac_b, wl_b = batched(batch)
     for i, d in enumerate(draws):
-        sac, wl = _curves(d, FAIR)
+        hull = _hull(d)
+        sac, wl = hull.sac, hull.waterline
         np.testing.assert_allclose(np.asarray(sac_b.control_points[i]), np.asarray(sac.control_points), atol=1e-12)
         np.testing.assert_allclose(np.asarray(wl_b.control_points[i]), np.asarray(wl.control_points), atol=1e-12)
 
@@ -228,7 +232,7 @@ def test_fair_widens_the_design_space():
     """A displacement 8 % above the patrol boat's has no ship-like paper SAC, but a fair one."""
     p = dataclasses.replace(dh.presets.patrol_boat(), displacement=46.6 * 1.08)
     assert not bool(eqx.filter_jit(solve_sac)(p, dh.DesignOptions()).realistic)
-    sac, wl = _curves(p, FAIR)
+    sac = _hull(p).sac
     assert bool(sac.realistic) and bool(sac.converged)
 
 
@@ -282,8 +286,8 @@ def test_fair_presets_keep_quadratic_stations_with_legs_and_meet_the_fit_toleran
     no station turns sharply at the waterline and both presets' fits meet 2 mm with
     n_ctrl = 9, as their paper-curve fits do."""
     p = getattr(dh.presets, preset)()
-    sac, wl = _curves(p, FAIR)
-    st = _stations(p, sac, wl, FAIR)
+    hull = _hull(p)
+    st = hull.stations
     assert not bool(np.any(np.asarray(st.cubic_above)))
     inner = slice(1, -1)
     c1 = np.stack([np.asarray(st.halfbreadth), np.full(st.x.shape, float(p.draught))], -1)[inner]
@@ -291,23 +295,23 @@ def test_fair_presets_keep_quadratic_stations_with_legs_and_meet_the_fit_toleran
     chord = np.linalg.norm(c2 - c1, axis=-1)
     assert np.min(np.linalg.norm(mid - c1, axis=-1) / chord) >= 0.35 - 1e-9
     assert np.min(np.linalg.norm(c2 - mid, axis=-1) / chord) >= 0.15 - 1e-9
-    hull = dh.design(p, FAIR, throw=False)
     assert FAIR.n_ctrl == 9 and int(hull.status) == dh.STATUS.successful, float(np.max(hull.fits.max_distance))
 
 
-@pytest.mark.parametrize("preset", ["patrol_boat", pytest.param("sailing_ship", marks=_SLOW)])
+@pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
 def test_fair_curves_together_where_the_sac_alone_leaves_no_waterline(preset):
     """With 10 % more displacement no waterline for the SAC alone keeps every station
-    buildable; the curves solved together do, and give a hull (the curves' constraints and
-    stations are checked on them by the tests over ``preset_curves``, both presets; the
-    sailing ship's case here, a program of its own, with --slow)."""
+    buildable (the reference's SAC, then its waterline: `benchmarks.reference.fair_sequential`);
+    the curves solved together do, and give a hull (their constraints and stations are
+    checked by the tests over ``preset_curves``; that they are the reference's joint
+    curves, by tests/test_reference.py)."""
     p = fuller_preset(preset)
-    sac, wl = _sac_then_waterline(p, FAIR)
-    assert bool(sac.realistic) and not bool(wl.realistic & wl.converged)
-    sac_j, wl_j = _curves(p, FAIR)
-    assert bool(sac_j.realistic) and bool(wl_j.realistic) and bool(wl_j.converged)
-    assert np.max(np.abs(np.asarray(sac_j.control_points - sac.control_points))) > 1e-3
-    assert int(dh.design(p, FAIR, throw=False).status) in (dh.STATUS.successful, dh.STATUS.fit_tolerance)
+    sac, sac_ok, _, wl_ok = fair_sequential(p, FAIR)
+    assert sac_ok and not wl_ok
+    hull = _hull(p)
+    assert bool(hull.sac.realistic) and bool(hull.waterline.realistic) and bool(hull.waterline.converged)
+    assert np.max(np.abs(np.asarray(hull.sac.control_points) - sac)) > 1e-3
+    assert int(hull.status) in (dh.STATUS.successful, dh.STATUS.fit_tolerance)
 
 
 def test_fair_waterline_drops_the_tangent_bound_where_no_waterline_meets_it():
@@ -315,8 +319,8 @@ def test_fair_waterline_drops_the_tangent_bound_where_no_waterline_meets_it():
     meeting, so that bound is dropped and those stations are cubic above water (stations
     only: a whole design on cubic stations is tests/test_stations.py's)."""
     p = steep_deck_patrol_boat()
-    sac, wl = _curves(p, FAIR)
-    st = _stations(p, sac, wl, FAIR)
+    hull = _hull(p)
+    sac, wl, st = hull.sac, hull.waterline, hull.stations
     assert int(np.sum(np.asarray(st.cubic_above))) >= 5
     assert np.max(np.abs(np.asarray(wl.residual))) < 1e-10
     assert np.max(np.abs(np.asarray(sac.residual))) < 1e-10
@@ -335,11 +339,11 @@ def test_fair_waterline_stays_inside_the_deckline():
         return dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, deck.value * scale))
 
     p = narrower(0.95)
-    sac, wl = _curves(p, FAIR)
-    st = _stations(p, sac, wl, FAIR)
+    hull = _hull(p)
+    wl, st = hull.waterline, hull.stations
     assert bool(wl.realistic) and bool(wl.converged)
     assert np.max(np.abs(np.asarray(wl.residual))) < 1e-10
     over = np.asarray(st.halfbreadth - st.deck[:, 0])[1:-1]
     assert np.max(over) <= 1e-9 and np.max(over) > -1e-6  # the bound is active
-    hull = dh.design(narrower(0.85), FAIR, throw=False)
+    hull = _hull(narrower(0.85))
     assert int(hull.status) == dh.STATUS.waterline_infeasible

@@ -96,13 +96,16 @@ def test_wigley_default_accuracy_against_independent_quadrature(wigley, wigley_s
     assert np.max(np.abs(rel)) < 5e-6, dict(zip(fns, rel))
 
 
-def test_default_within_1e_4_of_high_on_the_wigley_curve_and_presets(wigley, preset_hull):
-    """The default quadrature's contract (Fn 0.15-1.0), on the 21-speed Wigley curve of
-    benchmarks/ and on both presets."""
+def test_default_within_1e_5_of_high_on_the_wigley_curve(wigley):
+    """The default quadrature's accuracy on the 21-speed Wigley curve of benchmarks/."""
     fns = np.linspace(0.2, 1.0, 21)
     high = dh.resistance.michell_curve(wigley, speed(fns), draught=T, accuracy="high").resistance
     default = dh.resistance.michell_curve(wigley, speed(fns), draught=T).resistance
     assert np.max(np.abs(np.asarray(default) / np.asarray(high) - 1)) < 1e-5  # measured 2.4e-6
+
+
+def test_default_within_1e_4_of_high_on_the_presets(preset_hull):
+    """The default quadrature's contract (Fn 0.15-1.0) on both presets."""
     cp = preset_hull.surface.control_points
     length = float(cp[0, -1, 0] - cp[0, 0, 0])
     us = speed(np.array([0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]), length)

@@ -8,20 +8,13 @@ the two session-scoped designs of conftest.py.
 
 import ast
 import dataclasses
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import fuller_preset, perturbed
+from conftest import ROOT, fuller_preset, perturbed
 from scipy.interpolate import BSpline
 
 import diffhull as dh
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # benchmarks/ is not installed; import it from the checkout
-    sys.path.insert(0, str(ROOT))
-
 from benchmarks.reference import reference_design
 from benchmarks.reference.bspline import basis_matrices, curve_derivatives
 

@@ -23,6 +23,7 @@ from .pipeline import (
     RefParams as RefParams,
     as_numpy as as_numpy,
     as_options as as_options,
+    fair_sequential as fair_sequential,
     reference_design as reference_design,
 )
 
@@ -51,6 +52,7 @@ __all__ = [
     "RefParams",
     "as_numpy",
     "as_options",
+    "fair_sequential",
     "reference_design",
     "time_reference_design",
 ]

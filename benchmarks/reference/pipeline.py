@@ -633,21 +633,35 @@ def loft(fit_cp: np.ndarray, degree_v: int) -> dict:
 
 # --------------------------------------------------------------------------- all
 
-def fair_curves(p: RefParams, opts: RefOptions):
-    """The fair SAC and waterline (`benchmarks.reference.fair`), as `solve_curve`'s dicts."""
+def _profile_of(p: RefParams):
+    def profile(name, x):
+        return profile_eval(*p.profiles[name], x)
+
+    return profile
+
+
+def fair_sequential(params, options=None):
+    """The fair SAC, then the fair waterline for its station areas (`benchmarks.reference.fair`):
+    ``(sac_control_points, sac_ok, wl_control_points, wl_ok)``."""
     from . import fair
 
+    p, opts = as_numpy(params), as_options(options)
     sac_cp, sac_ok = fair.fair_sac(p, opts.curve_ctrl)
     knots = clamped_uniform_knots(opts.curve_ctrl, CURVE_DEGREE)
     xi = np.linspace(0.0, 1.0, opts.n_stations)[1:-1]
     area = _curve_y(sac_cp, knots, xi)  # X(t) = LWL·t
+    wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p))
+    return sac_cp, sac_ok, wl_cp, wl_ok
 
-    def profile(name, x):
-        return profile_eval(*p.profiles[name], x)
 
-    wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, profile)
+def fair_curves(p: RefParams, opts: RefOptions):
+    """The fair SAC and waterline (`benchmarks.reference.fair`), as `solve_curve`'s dicts."""
+    from . import fair
+
+    sac_cp, sac_ok, wl_cp, wl_ok = fair_sequential(p, opts)
+    knots = clamped_uniform_knots(opts.curve_ctrl, CURVE_DEGREE)
     if sac_ok and not wl_ok:  # the waterline for this SAC leaves a station unbuildable: both together
-        sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, profile)
+        sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p))
         if ok:
             sac_cp, wl_cp, wl_ok = sac_j, wl_j, True
     sac = {"control_points": sac_cp, "converged": sac_ok, "realistic": sac_ok, "knots": knots}
