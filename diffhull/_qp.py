@@ -235,24 +235,31 @@ def _interior_point(Q, q, G, h):
     return s, z, steps
 
 
+def reduce_to_null_space(H, A, b, G, h):
+    """The QP in the null space of its equalities, c = c0 + Z u (Householder QR of Aᵀ; c0 the
+    least-norm point of A c = b): ``(basis_eq, (Q, q, Gz, hz), fixed)``, ``basis_eq`` the
+    orthonormal columns spanning Aᵀ, ``(Q, q, Gz, hz)`` `_interior_point`'s problem, and
+    ``fixed`` the rows that the equalities already fix (e.g. y ≥ 0 where an end value is 0:
+    0 ≤ ±rounding in the null space), left out of it (a slack of 1)."""
+    ne = A.shape[0]
+    qa, ra = householder_qr(A.T)
+    Z = qa[:, ne:]
+    c0 = qa[:, :ne] @ lu_solve(ra.T, b)  # Q₁ R⁻ᵀ b
+    Gz, hz = G @ Z, h - G @ c0
+    fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
+    return qa[:, :ne], (Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz)), fixed
+
+
 def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
     """Solve ``qp``: `_interior_point` in the null space of the equalities (on
     gradient-stopped data) finds the active set; the KKT system of the equalities and the
     active inequalities is then solved exactly, and differentiably. Returns the solution,
     whether it is verified optimal (feasible to `TOL`, multipliers ≥ 0), and ½cᵀHc."""
     H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
-    ne = A.shape[0]
-    qa, ra = householder_qr(A.T)
-    Z = qa[:, ne:]
-    # c0 = Q₁ R⁻ᵀ b, the least-norm point of A c = b
-    c0 = qa[:, :ne] @ lu_solve(ra.T, b)
-    Gz, hz = G @ Z, h - G @ c0
-    # a row that the equalities already fix (e.g. y ≥ 0 where an end value is 0) is
-    # 0 ≤ ±rounding in the null space: drop it from the interior point
-    fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
-    s, z, _ = _interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz))
+    basis_eq, reduced, fixed = reduce_to_null_space(H, A, b, G, h)
+    s, z, _ = _interior_point(*reduced)
     z = jnp.where(fixed, 0.0, z)
-    keep = _independent(qa[:, :ne], G, z - s, z > s)
+    keep = _independent(basis_eq, G, z - s, z > s)
     c, lam = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
     c_s, lam_s = jax.lax.stop_gradient(c), jax.lax.stop_gradient(lam)
     scale = jnp.maximum(1.0, jnp.max(jnp.abs(c_s)))

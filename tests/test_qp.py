@@ -58,11 +58,9 @@ def _boxed_qp(lo_x0):
 def _reduced_interior_point(H, A, b, G, h):
     """`_qp._interior_point` on the QP reduced to the null space of its equalities, as
     `solve_qp` runs it: its step count and whether its multipliers certify infeasibility."""
-    ne = A.shape[0]
-    qa, ra = _qp.householder_qr(A.T)
-    Z, c0 = qa[:, ne:], qa[:, :ne] @ _qp.lu_solve(ra.T, b)
-    _, z, steps = _qp._interior_point(Z.T @ H @ Z, Z.T @ (H @ c0), G @ Z, h - G @ c0)
-    return steps, _qp._infeasible(G @ Z, h - G @ c0, z)
+    _, (Q, q, Gz, hz), _ = _qp.reduce_to_null_space(H, A, b, G, h)
+    _, z, steps = _qp._interior_point(Q, q, Gz, hz)
+    return steps, _qp._infeasible(Gz, hz, z)
 
 
 def test_interior_point_stops_on_a_farkas_certificate():
