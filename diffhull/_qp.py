@@ -202,8 +202,7 @@ def _interior_point(Q, q, G, h):
         return jnp.minimum(1.0, jnp.min(ratio))
 
     def step(state):
-        i, u, s, z, done = state
-        rd, rp = residuals(u, s, z)
+        i, u, s, z, rd, rp, done = state
         mu = s @ z / m
         lhs = Q + G.T @ ((z / s)[:, None] * G)
         rc = s * z
@@ -222,16 +221,17 @@ def _interior_point(Q, q, G, h):
         # a non-finite step keeps the iterate, and would recur identically every step after
         broken = ~jnp.all(jnp.isfinite(new[0]))
         keep = done | broken
-        u, s, z = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z), new))
+        u, s, z, rd, rp = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z, rd, rp), (*new, nrd, nrp)))
         # a slack at ~0 with no complementarity left (e.g. two rows that pin a value, so no
         # strict interior): later steps no longer change which rows are active
         stalled = (jnp.min(new[1]) < 1e-20) & (new[1] @ new[2] / m < 1e-20)
-        return i + 1, u, s, z, done | conv | broken | stalled | _infeasible(G, h, new[2])
+        return i + 1, u, s, z, rd, rp, done | conv | broken | stalled | _infeasible(G, h, new[2])
 
     def running(state):
         return (state[0] < IP_STEPS) & ~state[-1]
 
-    steps, _, s, z, _ = jax.lax.while_loop(running, step, (0, u0, s0, z0, jnp.asarray(False)))
+    init = (0, u0, s0, z0, *residuals(u0, s0, z0), jnp.asarray(False))
+    steps, _, s, z, *_ = jax.lax.while_loop(running, step, init)
     return s, z, steps
 
 
