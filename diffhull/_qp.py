@@ -109,33 +109,35 @@ def householder_qr(M: Float[Array, "n k"]) -> tuple[Float[Array, "n n"], Float[A
     return Q, jnp.triu(R[:k])
 
 
-def _independent(basis_eq, G, score, active):
-    """Active inequality rows, most active first, kept only while they are linearly
-    independent of the equalities (orthonormal columns ``basis_eq``) and the rows kept
-    before (Gram–Schmidt); at most n − (number of equalities) rows."""
+def _independent(basis_eq, G, active):
+    """Active inequality rows spanning what they span together with the equalities
+    (orthonormal columns ``basis_eq``), chosen greedily as in QR with column pivoting
+    (Golub & Van Loan, Alg. 5.4.1): each next row the one farthest, relative to its norm,
+    from the span of the equalities and the rows chosen before, while that exceeds 1e-7;
+    at most n − (number of equalities) rows. Densely sampled shape rows that are active
+    along an interval (a flat of the SAC) are nearly dependent, and this keeps the
+    subset that spans them well conditioned."""
     n, ne = basis_eq.shape
     basis0 = jnp.zeros((n, n)).at[:, :ne].set(basis_eq)
-    order = jnp.argsort(-score)
-    n_active = jnp.sum(active)
+    g_norm = jnp.maximum(jnp.linalg.norm(G, axis=1), 1e-300)
 
     def body(carry):
-        i, vecs, count, keep = carry
-        j = order[i]
-        g = G[j]
-        r = g - vecs @ (vecs.T @ g)
-        nr = jnp.linalg.norm(r)
-        ok = active[j] & (nr > 1e-7 * jnp.linalg.norm(g)) & (count < n)
+        vecs, count, keep, _ = carry
+        r = G - (G @ vecs) @ vecs.T
+        far = jnp.where(active & ~keep, jnp.linalg.norm(r, axis=1) / g_norm, -1.0)
+        j = jnp.argmax(far)
+        ok = (far[j] > 1e-7) & (count < n)
         slot = jnp.minimum(count, n - 1)
-        col = jnp.where(ok, r / jnp.where(ok, nr, 1.0), vecs[:, slot])
+        nr = jnp.linalg.norm(r[j])
+        col = jnp.where(ok, r[j] / jnp.where(ok, nr, 1.0), vecs[:, slot])
         vecs = jax.lax.dynamic_update_slice(vecs, col[:, None], (0, slot))
-        return i + 1, vecs, count + ok.astype(count.dtype), keep.at[j].set(ok)
+        return vecs, count + ok.astype(count.dtype), keep.at[j].set(keep[j] | ok), ~ok
 
-    def running(carry):  # the active rows come first in ``order``; the rest are not kept
-        i, _, count, _ = carry
-        return (i < n_active) & (count < n)
+    def running(carry):
+        return ~carry[3]
 
-    init = (jnp.asarray(0), basis0, jnp.asarray(ne), jnp.zeros(G.shape[0], bool))
-    return jax.lax.while_loop(running, body, init)[3]
+    init = (basis0, jnp.asarray(ne), jnp.zeros(G.shape[0], bool), jnp.asarray(False))
+    return jax.lax.while_loop(running, body, init)[2]
 
 
 def _kkt(H, A, b, G, h, keep):
@@ -179,8 +181,14 @@ def _interior_point(Q, q, G, h):
     (`_infeasible`), it stalls on the boundary or it takes a non-finite step; under vmap
     until every lane has stopped, a stopped lane no longer moving. The normal-equations
     matrix is factored once per step for both the predictor and the corrector. Returns
-    ``(s, z, steps)``: the slacks and multipliers of the inequalities, from which
-    `solve_qp` takes the active set, and the steps taken."""
+    ``(s, z, steps, u, converged)``: the slacks and multipliers of the inequalities, from
+    which `solve_qp` takes the active set, the steps taken, the primal point and whether
+    it converged (residuals < 1e-12, mean complementarity s·z/m < 1e-13).
+
+    Past 1e-13 it goes on to 1e-16: where a smooth inequality is sampled densely, the rows
+    next to one that is active have slacks of 1e-8 and less, and only there do their
+    multipliers fall below their slacks. Where it then stalls or diverges instead (rows that
+    pin a value leave no interior), the first iterate below 1e-13 is returned."""
     m = G.shape[0]
     u0 = lu_solve(Q, -q)
     s0 = h - G @ u0
@@ -189,6 +197,9 @@ def _interior_point(Q, q, G, h):
 
     def residuals(u, s, z):
         return Q @ u + q + G.T @ z, G @ u + s - h
+
+    def converged(rd, rp, s, z, mu=1e-13):
+        return (jnp.max(jnp.abs(rd)) < 1e-12) & (jnp.max(jnp.abs(rp)) < 1e-12) & (s @ z / m < mu)
 
     def rhs(s, z, rd, rp, rc):  # of the reduced (normal-equations) Newton system
         return -rd - G.T @ ((z * rp - rc) / s)
@@ -202,7 +213,7 @@ def _interior_point(Q, q, G, h):
         return jnp.minimum(1.0, jnp.min(ratio))
 
     def step(state):
-        i, u, s, z, rd, rp, done = state
+        i, u, s, z, rd, rp, done, first, got = state
         mu = s @ z / m
         lhs = Q + G.T @ ((z / s)[:, None] * G)
         rc = s * z
@@ -217,53 +228,63 @@ def _interior_point(Q, q, G, h):
         a = 0.99 * jnp.minimum(max_step(s, ds), max_step(z, dz))
         new = (u + a * du, s + a * ds, z + a * dz)
         nrd, nrp = residuals(*new)
-        conv = (jnp.max(jnp.abs(nrd)) < 1e-12) & (jnp.max(jnp.abs(nrp)) < 1e-12) & (new[1] @ new[2] / m < 1e-13)
         # a non-finite step keeps the iterate, and would recur identically every step after
         broken = ~jnp.all(jnp.isfinite(new[0]))
         keep = done | broken
         u, s, z, rd, rp = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z, rd, rp), (*new, nrd, nrp)))
+        save = ~keep & ~got & converged(nrd, nrp, new[1], new[2])
+        first = tuple(jnp.where(save, nw, old) for old, nw in zip(first, (*new, nrd, nrp)))
+        got = got | save
         # a slack at ~0 with no complementarity left (e.g. two rows that pin a value, so no
         # strict interior): later steps no longer change which rows are active
         stalled = (jnp.min(new[1]) < 1e-20) & (new[1] @ new[2] / m < 1e-20)
-        return i + 1, u, s, z, rd, rp, done | conv | broken | stalled | _infeasible(G, h, new[2])
+        diverging = got & (new[1] @ new[2] > first[1] @ first[2])
+        stop = converged(nrd, nrp, new[1], new[2], 1e-16) | broken | stalled | diverging | _infeasible(G, h, new[2])
+        return i + 1, u, s, z, rd, rp, done | stop, first, got
 
     def running(state):
-        return (state[0] < IP_STEPS) & ~state[-1]
+        return (state[0] < IP_STEPS) & ~state[6]
 
-    init = (0, u0, s0, z0, *residuals(u0, s0, z0), jnp.asarray(False))
-    steps, _, s, z, *_ = jax.lax.while_loop(running, step, init)
-    return s, z, steps
+    start = (u0, s0, z0, *residuals(u0, s0, z0))
+    init = (0, *start, jnp.asarray(False), start, jnp.asarray(False))
+    steps, *last, _, first, got = jax.lax.while_loop(running, step, init)
+    u, s, z, rd, rp = (jnp.where(got & ~converged(*last[3:], last[1], last[2], 1e-16), f, v)
+                       for f, v in zip(first, last))
+    return s, z, steps, u, converged(rd, rp, s, z)
 
 
 def reduce_to_null_space(H, A, b, G, h):
     """The QP in the null space of its equalities, c = c0 + Z u (Householder QR of Aᵀ; c0 the
     least-norm point of A c = b): ``(basis_eq, (Q, q, Gz, hz), fixed)``, ``basis_eq`` the
-    orthonormal columns spanning Aᵀ, ``(Q, q, Gz, hz)`` `_interior_point`'s problem, and
+    orthonormal columns spanning Aᵀ, ``(Q, q, Gz, hz)`` `_interior_point`'s problem,
     ``fixed`` the rows that the equalities already fix (e.g. y ≥ 0 where an end value is 0:
-    0 ≤ ±rounding in the null space), left out of it (a slack of 1)."""
+    0 ≤ ±rounding in the null space), left out of it (a slack of 1), and ``(c0, Z)``."""
     ne = A.shape[0]
     qa, ra = householder_qr(A.T)
     Z = qa[:, ne:]
     c0 = qa[:, :ne] @ lu_solve(ra.T, b)  # Q₁ R⁻ᵀ b
     Gz, hz = G @ Z, h - G @ c0
     fixed = jnp.linalg.norm(Gz, axis=1) <= 1e-12 * jnp.linalg.norm(G, axis=1)
-    return qa[:, :ne], (Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz)), fixed
+    return qa[:, :ne], (Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz)), fixed, (c0, Z)
 
 
 def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
     """Solve ``qp``: `_interior_point` in the null space of the equalities (on
     gradient-stopped data) finds the active set; the KKT system of the equalities and the
     active inequalities is then solved exactly, and differentiably. Returns the solution,
-    whether it is verified optimal (feasible to `TOL`, multipliers ≥ 0), and ½cᵀHc."""
+    whether it is verified optimal (feasible to `TOL`; its multipliers ≥ 0, or, where the
+    active rows are degenerate and the kept ones' multipliers are not all ≥ 0, the
+    converged interior point's multipliers certify the same point), and ½cᵀHc."""
     H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
-    basis_eq, reduced, fixed = reduce_to_null_space(H, A, b, G, h)
-    s, z, _ = _interior_point(*reduced)
+    basis_eq, reduced, fixed, (c0, Z) = reduce_to_null_space(H, A, b, G, h)
+    s, z, _, u, converged = _interior_point(*reduced)
     z = jnp.where(fixed, 0.0, z)
-    keep = _independent(basis_eq, G, z - s, z > s)
+    keep = _independent(basis_eq, G, z > s)
     c, lam = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
     c_s, lam_s = jax.lax.stop_gradient(c), jax.lax.stop_gradient(lam)
     scale = jnp.maximum(1.0, jnp.max(jnp.abs(c_s)))
-    feasible = jnp.all(G @ c_s <= h + TOL * scale)
+    feasible = jnp.all(G @ c_s <= h + TOL * scale) & jnp.all(jnp.isfinite(c_s))
     dual = jnp.all(jnp.where(keep, lam_s, 0.0) >= -TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam_s))))
-    ok = feasible & dual & jnp.all(jnp.isfinite(c_s))
+    certified = converged & (jnp.max(jnp.abs(c_s - (c0 + Z @ u))) <= 1e-6 * scale)
+    ok = feasible & (dual | certified)
     return c, ok, 0.5 * c @ (qp.H @ c)

@@ -58,8 +58,8 @@ def _boxed_qp(lo_x0):
 def _reduced_interior_point(H, A, b, G, h):
     """`_qp._interior_point` on the QP reduced to the null space of its equalities, as
     `solve_qp` runs it: its step count and whether its multipliers certify infeasibility."""
-    _, (Q, q, Gz, hz), _ = _qp.reduce_to_null_space(H, A, b, G, h)
-    _, z, steps = _qp._interior_point(Q, q, Gz, hz)
+    _, (Q, q, Gz, hz), _, _ = _qp.reduce_to_null_space(H, A, b, G, h)
+    _, z, steps, _, _ = _qp._interior_point(Q, q, Gz, hz)
     return steps, _qp._infeasible(Gz, hz, z)
 
 
@@ -128,13 +128,15 @@ def _slsqp(H, A, b, G, h):
 
 def test_interior_point_stops_at_a_non_finite_step():
     """c0 ≤ c1 ≤ c2 ≤ c3 with c1 ≤ c0 and Σc = 1: every row active at the optimum (all
-    0.25). Its steps turn non-finite early; the iterate is then kept, and the loop stops
-    rather than repeat the same step to `IP_STEPS`. The KKT solve still gives the optimum."""
+    0.25). Its steps turn non-finite near the end (steps 18 to 20, depending on how the
+    program is compiled: the last steps are at slacks of 1e-16); the iterate is then kept,
+    and the loop stops rather than repeat the same step to `IP_STEPS`. The KKT solve still
+    gives the optimum."""
     H, A, b = jnp.eye(4), jnp.ones((1, 4)), jnp.array([1.0])
     G = jnp.array([[1.0, -1, 0, 0], [0, 1, -1, 0], [0, 0, 1, -1], [-1.0, 1, 0, 0]])
     h = jnp.zeros(4)
     steps = jax.jit(_reduced_interior_point)(H, A, b, G, h)[0]
     c, ok, _ = jax.jit(lambda *a: _qp.solve_qp(_qp.QP(*a)))(H, A, b, G, h)
-    assert int(steps) < _qp.IP_STEPS // 2
+    assert int(steps) <= 20 < _qp.IP_STEPS
     assert bool(ok)
     np.testing.assert_allclose(np.asarray(c), 0.25, atol=1e-12)
