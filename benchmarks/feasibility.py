@@ -6,9 +6,11 @@ test tests/test_robustness.py; designs run in vmapped batches with ``throw=False
 their status codes are counted.
 
     python benchmarks/feasibility.py [--n 2000] [--rel 0.3] [--seed 0] [--curves paper|fair]
+        [--sections eq17|flat] [--ctrl N] [--presets patrol_boat,sailing_ship]
 
 With ``--curves fair`` the SAC and waterline are the fairness-optimal curves
-(``DesignOptions(curves="fair")``). ``hull_share`` counts a design whose only failure is a
+(``DesignOptions(curves="fair")``), ``--sections`` and ``--ctrl`` set
+``DesignOptions.sections`` and ``curve_ctrl``. ``hull_share`` counts a design whose only failure is a
 station missing the fit tolerance as a hull (status 0 or 7), and the hulls' largest sample
 distance of the station fits (percentiles 10, 50, 90); ``checked`` counts the draws
 whose preconditions (`diffhull.check`'s parameter rules, before any design) hold.
@@ -49,8 +51,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--chunk", type=int, default=100)
     ap.add_argument("--curves", choices=("paper", "fair"), default="paper")
+    ap.add_argument("--sections", choices=("eq17", "flat"), default=dh.DesignOptions().sections)
+    ap.add_argument("--ctrl", type=int, default=dh.DesignOptions().curve_ctrl)
+    ap.add_argument("--presets", default="patrol_boat,sailing_ship")
     args = ap.parse_args()
-    opts = dh.DesignOptions(curves=args.curves)
+    opts = dh.DesignOptions(curves=args.curves, sections=args.sections, curve_ctrl=args.ctrl)
 
     def status_and_fit(p):
         hull = dh.design(p, opts, throw=False)
@@ -58,7 +63,7 @@ def main() -> None:
 
     run = jax.jit(jax.vmap(status_and_fit))
     result = {}
-    for preset in ("patrol_boat", "sailing_ship"):
+    for preset in args.presets.split(","):
         base = getattr(dh.presets, preset)()
         rng = np.random.default_rng(args.seed)
         counts = collections.Counter()
@@ -74,7 +79,7 @@ def main() -> None:
             hull = (status == dh.STATUS.successful) | (status == dh.STATUS.fit_tolerance)
             fit_mm.extend((1e3 * distance[hull]).tolist())
             for draw, code in zip(draws, codes):
-                if not _parameter_problems(draw):
+                if not _parameter_problems(draw, opts):
                     checked[code] += 1
         names = {code: msg.split(":")[0].split(" (")[0] for code, msg in enumerate(dh.STATUS.messages)}
         result[preset] = {
@@ -89,7 +94,8 @@ def main() -> None:
             if fit_mm else None,
             "seconds": round(time.perf_counter() - t0, 1),
         }
-    print(json.dumps({"rel": args.rel, "seed": args.seed, "curves": args.curves, **result}, indent=2))
+    print(json.dumps({"rel": args.rel, "seed": args.seed, "curves": args.curves, "sections": args.sections,
+                      "ctrl": args.ctrl, **result}, indent=2))
 
 
 if __name__ == "__main__":

@@ -11,9 +11,9 @@ objective; the share that passes (``bound_on_hull_share``) bounds the hull share
 above. ``bound_with_one_widest_point`` adds the waterline's one widest point at one of the
 fair waterline's candidate positions: nearly a bound (a fair waterline's widest point may
 also lie between the candidates). ``--sections`` picks the stations' family: ``eq17``
-(the default), ``flat`` (Eq. (17) up to q_max and, fuller than that, a bottom leaving the
-keel at the deadrise angle and flattening towards the bilge, whose limit keeps only
-Eq. (17)'s power term: S ≤ 2·T_n·b·q_max/(q_max + 1) instead of Eq. (17)'s concave bound)
+(the default), ``flat`` (``DesignOptions(sections="flat")``: Eq. (17) up to q_max and,
+fuller than that, a bottom leaving the keel at the deadrise angle and flattening towards
+the bilge, up to its fully flattened section at q_max, `benchmarks.reference.sections`)
 or ``rectangle`` (any section shape inside its box, S ≤ 2·T_n·b): what station families
 fuller than Eq. (17)'s could reach.
 Independent of ``diffhull._fair``: NumPy/SciPy only (`benchmarks.reference`), the concave side of q ≤
@@ -38,6 +38,7 @@ import diffhull as dh
 from benchmarks.feasibility import sample
 from benchmarks.reference import fair
 from benchmarks.reference.pipeline import as_numpy, profile_eval
+from benchmarks.reference.sections import flat_wedge
 
 SECTIONS = ("eq17", "flat", "rectangle")
 
@@ -50,7 +51,7 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
     ``sections`` (see the module's docstring): with ``"rectangle"`` a station's only
     conditions are S ≤ 2·T_n·b and b inside the deckline, any section shape inside its
     box, not Eq. (17)'s, whose fullest (q → ∞) leaves out the deadrise wedge k·b²; with
-    ``"flat"`` the bound q ≤ q_max becomes Eq. (17)'s at k = 0."""
+    ``"flat"`` the bound q ≤ q_max becomes that of the fully flattened section."""
     if sections not in SECTIONS:
         raise ValueError(f"sections={sections!r}: expected one of {SECTIONS}")
     knots = fair._static(n)[0]
@@ -89,13 +90,14 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
         slope = 2 * q_min * tn - 2 * (q_min - 1) * k * bb
         G.append(np.hstack([-(1 + q_min) * s_sac * R, slope[:, None] * s_wl * R]))
         h.append(-(q_min - 1) * k * bb**2 if q_min < 1 else zero(xi.size))
-    # q ≤ q_max: (1 + q)·S ≤ 2q·T_n·b − (q − 1)·k·b², its concave right side as tangents;
-    # a flat bottom's is the same at k = 0, which is its tangent at b = 0 alone
-    for b0 in (np.linspace(0, 1, 41) if sections == "eq17" else [0.0]):
+    # q ≤ q_max: (1 + q)·S ≤ 2q·T_n·b − wedge·k·b², wedge = q − 1 (Eq. (17)) or that of
+    # the fully flattened section (sections="flat"); its concave right side as tangents
+    wedge = q_max - 1 if sections == "eq17" else flat_wedge(q_max)
+    for b0 in np.linspace(0, 1, 41):
         bb = b0 * yd
-        slope = 2 * q_max * tn - 2 * (q_max - 1) * k * bb
+        slope = 2 * q_max * tn - 2 * wedge * k * bb
         G.append(np.hstack([(1 + q_max) * s_sac * R, -slope[:, None] * s_wl * R]))
-        h.append((q_max - 1) * k * bb**2)
+        h.append(wedge * k * bb**2)
     return _feasible(np.vstack(G), np.concatenate(h), A, b, knots, n, tp, one_widest)
 
 

@@ -284,7 +284,7 @@ def design(
     if throw and not traced:
         from ._rules import _parameter_problems
 
-        problems = _parameter_problems(params, options.curves)
+        problems = _parameter_problems(params, options)
         if problems:
             raise ParameterError("invalid parameters:\n  " + "\n  ".join(map(str, problems)))
     hull = _design_jit(params, options) if traced else _design_on_host(params, options)

@@ -10,7 +10,8 @@ conditions as linear inequalities sampled along x:
 - SAC (solved first): y ≥ 0; y' ≥ 0 on (0, XMAX), y' ≤ 0 on (XMAX, LWL).
 - Waterline: y ≥ 0; at every interior station, the half-breadth bounds of
   `station_breadth_bounds` for the SAC's area there (Eq. 17's q within
-  ``options.station_q``, T_n > k·b with a 2 % margin, b no wider than the deckline and,
+  ``options.station_q``, or with ``sections="flat"`` up to a fully flattened bottom at
+  q_max, T_n > k·b with a 2 % margin, b no wider than the deckline and,
   where the waterline allows it, the above-water tangents meeting well between C1 and
   C2); one widest point: the fairest of the optimum without that condition and those
   with y' ≥ 0 before x_w and ≤ 0 after (x_w on a grid of candidates) that has one.
@@ -36,7 +37,15 @@ from jaxtyping import Array, Float
 from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions, HullParameters
 from ._qp import QP, solve_qp, unit_rows
-from ._stations import _cross, above_water_legs, q_terms, station_geometry
+from ._stations import (
+    FLAT_POWER,
+    _cross,
+    above_water_legs,
+    flat_section,
+    flat_wedge,
+    q_terms,
+    station_geometry,
+)
 
 FAIR_DEGREE = 3
 _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
@@ -179,7 +188,8 @@ def _bisect_decreasing(phi, lo, hi, iterations: int = 60):
 def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet: bool = True):
     """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
-    ``options.station_q``, T_n > k·b (2 % margin) and b no wider than the deckline; with
+    ``options.station_q`` (with ``sections="flat"``, fuller up to a fully flattened bottom
+    at q_max), T_n > k·b (2 % margin) and b no wider than the deckline; with
     ``meet``, also the above-water tangents meeting between C1 and C2 with the quadratic
     Bézier's legs from C1 and from C2 at least `_LEG` of the chord C1C2
     (`diffhull._stations.above_water_legs`), so that no station turns sharply at the
@@ -197,15 +207,27 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         num, den = q_terms(S, b, k, tn)
         return jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), jnp.inf)
 
-    def legs(b, q, k, tn, yd, zd, delta):
-        """``(f1, f2)`` at half-breadth b with Eq. (17)'s q there: the legs from C1 and from
-        C2 over the chord, less `_LEG`, each times the sine between the tangents:
-        sin(δ − φ) − _LEG[0]·sin(δ − θ) and sin(φ − θ) − _LEG[1]·sin(δ − θ) (θ, φ the C1
-        tangent's and the chord's angles), so no pole where the tangents are parallel; f1
-        decreases and f2 increases with b."""
+    def section(b, S, k, tn):
+        """The station's ``(q, a, head)`` at half-breadth b: Eq. (17)'s q (inf where too
+        full for it) and head T_n − k·b; with ``sections="flat"``, `flat_section`'s q and
+        flattening a where it flattens (q inf where too full even so)."""
+        q = q_of(b, S, k, tn)
+        if options.sections != "flat":
+            return q, None, tn - k * b
+        q_f, a, ok = flat_section(S, b, k, tn, q_max)
+        m = FLAT_POWER
+        return jnp.where(a > 0, jnp.where(ok, q_f, jnp.inf), q), a, tn - k * b * (1 - a * m / (m + 1))
+
+    def legs(b, S, k, tn, yd, zd, delta):
+        """``(f1, f2)`` at half-breadth b with the station's section there (`section`): the
+        legs from C1 and from C2 over the chord, less `_LEG`, each times the sine between
+        the tangents: sin(δ − φ) − _LEG[0]·sin(δ − θ) and sin(φ − θ) − _LEG[1]·sin(δ − θ)
+        (θ, φ the C1 tangent's and the chord's angles), so no pole where the tangents are
+        parallel; f1 decreases and f2 increases with b."""
+        q, a, head = section(b, S, k, tn)
         finite = jnp.isfinite(q)
         _, _, d1, d2, chord, *_ = above_water_legs(
-            b, jnp.where(finite, q, 1.0), k, tn - k * b, yd, zd, p.draught, delta)
+            b, jnp.where(finite, q, 1.0), k, head, yd, zd, p.draught, delta, flattening=a)
         length = jnp.linalg.norm(chord, axis=-1)
         finite = finite & (length > 0)
         u = chord / jnp.where(finite, length, 1.0)[..., None]
@@ -213,14 +235,22 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         f1, f2 = _cross(u, d2) - _LEG[0] * sine, _cross(d1, u) - _LEG[1] * sine
         return jnp.where(finite, f1, jnp.inf), jnp.where(finite, f2, -jnp.inf)
 
+    def fullness(b, S, k, tn):
+        """≤ 0 where the station is no fuller than `station_q`'s q_max allows, decreasing in
+        b: Eq. (17)'s q/q_max − 1; with ``sections="flat"``, (1 + q)·S − 2q·T_n·b + c·k·b²
+        over 2q·T_n·b at q = q_max, c = `flat_wedge` (decreasing up to b = q·T_n/(c·k),
+        beyond the head bound)."""
+        if options.sections != "flat":
+            return q_of(b, S, k, tn) / q_max - 1.0
+        return ((1 + q_max) * S + flat_wedge(q_max) * k * b**2) / (2 * q_max * tn * b) - 1.0
+
     def phi(b, S, k, tn, yd, zd, delta):
-        q = q_of(b, S, k, tn)
         if not meet:
-            return q / q_max - 1.0
-        return jnp.maximum(q / q_max - 1.0, -legs(b, q, k, tn, yd, zd, delta)[1])
+            return fullness(b, S, k, tn)
+        return jnp.maximum(fullness(b, S, k, tn), -legs(b, S, k, tn, yd, zd, delta)[1])
 
     def psi(b, S, k, tn, yd, zd, delta):
-        return legs(b, q_of(b, S, k, tn), k, tn, yd, zd, delta)[0]
+        return legs(b, S, k, tn, yd, zd, delta)[0]
 
     hi = jnp.where(k > 0, (1 - _HEAD_MARGIN) * tn / jnp.where(k > 0, k, 1.0), jnp.inf)
     args = (area, k, tn, yd, zd, delta)
@@ -356,20 +386,22 @@ def _joint_station_rows(p: HullParameters, b0, options: DesignOptions, s_sac, s_
     """Eq. (17)'s station condition as rows ``G z ≤ h`` on the joint ordinates z = (ĉ_SAC,
     ĉ_WL) at the interior stations: q_min ≤ q ≤ q_max is (1 + q)·S ≶ 2q·T_n·b − (q − 1)·k·b²
     (S the SAC's ordinate, b the waterline's), whose right side, concave in b, enters as its
-    tangent at ``b0`` (exact where k = 0; for q_min on the safe side); T_n > k·b with
-    `_HEAD_MARGIN`; and b no wider than the deckline."""
+    tangent at ``b0`` (exact where k = 0; for q_min on the safe side), with ``sections="flat"``
+    the q_max row's wedge q − 1 is `flat_wedge` (a fully flattened bottom at q_max); T_n > k·b
+    with `_HEAD_MARGIN`; and b no wider than the deckline."""
     n = options.curve_ctrl
     rows = _rows(_static(n)[0], _station_xi(options))
     _, tn, k, yd, _, _ = station_geometry(p, jnp.asarray(_station_xi(options)))
     zero = jnp.zeros_like(rows)
 
-    def q_row(q, sign):
-        slope = 2 * (q * tn - (q - 1) * k * b0)
+    def q_row(q, sign, wedge):
+        slope = 2 * (q * tn - wedge * k * b0)
         G = sign * jnp.concatenate([(1 + q) * s_sac * rows, -slope[:, None] * s_wl * rows], axis=1)
-        return G, sign * (q - 1) * k * b0**2
+        return G, sign * wedge * k * b0**2
 
     q_min, q_max = options.station_q
-    (g_hi, h_hi), (g_lo, h_lo) = q_row(q_max, 1.0), q_row(q_min, -1.0)
+    wedge = flat_wedge(q_max) if options.sections == "flat" else q_max - 1
+    (g_hi, h_hi), (g_lo, h_lo) = q_row(q_max, 1.0, wedge), q_row(q_min, -1.0, q_min - 1)
     g_head = jnp.concatenate([zero, k[:, None] * s_wl * rows], axis=1)
     g_deck = jnp.concatenate([zero, s_wl * rows], axis=1)
     return (jnp.concatenate([g_hi, g_lo, g_head, g_deck]),

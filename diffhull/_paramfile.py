@@ -182,7 +182,7 @@ def _parse(text: str, source: str) -> tuple[HullParameters, DesignOptions, set[s
     params = HullParameters(**values)
     from ._rules import _parameter_problems
 
-    problems = _parameter_problems(params, options.curves)
+    problems = _parameter_problems(params, options)
     if problems:
         raise ParameterError(
             f"{source}: " + "\n  ".join(["parameters out of range:"] + [str(p) for p in problems])

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from ._params import PROFILE_FIELDS, SCALAR_FIELDS, HullParameters, _hermite
+from ._params import PROFILE_FIELDS, SCALAR_FIELDS, DesignOptions, HullParameters, _hermite
+from ._stations import FLAT_POWER
 
 MAGNITUDE = 1e12
 """Largest allowed |value| of a scalar parameter: the design forms products of up to five
@@ -49,7 +50,11 @@ def _profiles_on_grid(p: HullParameters) -> dict[str, np.ndarray]:
             for name in PROFILE_FIELDS}
 
 
-def _parameter_problems(p: HullParameters, curves: str = "paper") -> list[Problem]:
+def _parameter_problems(p: HullParameters, options: DesignOptions | None = None) -> list[Problem]:
+    """The preconditions of a design with ``options`` (default `DesignOptions()`) that the
+    parameters alone decide (see `diffhull.check`)."""
+    options = DesignOptions() if options is None else options
+    curves = options.curves
     out: list[Problem] = []
 
     def bad(names, msg):
@@ -139,10 +144,12 @@ def _parameter_problems(p: HullParameters, curves: str = "paper") -> list[Proble
     # the same rule at the transom/bow station itself
     for end, xi in (("aft", 0), ("fore", -1)):
         a, b = _f(getattr(p, f"sac_area_{end}")), _f(getattr(p, f"wl_halfbreadth_{end}"))
-        lim = 2 * b * (T - zk[xi]) - math.tan(math.radians(beta[xi])) * b**2
+        # the fullest section: Eq. (17)'s q → ∞, or its fully flattened bottom (w(s) of Stations)
+        wedge, rule = (1.0, "k*b^2") if options.sections != "flat" else (2 / (FLAT_POWER + 2), f"k*b^2/{(FLAT_POWER + 2) / 2:g}")
+        lim = 2 * b * (T - zk[xi]) - wedge * math.tan(math.radians(beta[xi])) * b**2
         if b > 0 and a >= lim:
             bad([f"sac_area_{end}", f"wl_halfbreadth_{end}", "draught", "deadrise_angle"],
-                f"sac_area_{end} = {a:.6g} m^2; a station needs S < 2b*T_n - k*b^2 = {lim:.6g} m^2")
+                f"sac_area_{end} = {a:.6g} m^2; a station needs S < 2b*T_n - {rule} = {lim:.6g} m^2")
     if curves != "paper":  # the fair waterline's interior ordinates are free
         return out
     # AWP: the paper's waterline Bézier lies in the convex hull of its control points; with
@@ -161,8 +168,8 @@ def _parameter_problems(p: HullParameters, curves: str = "paper") -> list[Proble
 
 STATION_RULES = {
     1: ("area, half-breadth, draught, deadrise_angle",
-        "needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0): lower deadrise_angle or change the "
-        "area/breadth/draught"),
+        "needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0; with sections='flat', 4S < 4*T_n*B - k*B^2/5): "
+        "lower deadrise_angle or change the area/breadth/draught"),
     2: ("draught, centreline, deadrise_angle",
         "needs T_n > k*B/2 (the dead-rise line must stay below the waterline)"),
     4: ("deckline_height, draught", "the deck (deckline_height) must be above the waterline (draught)"),

@@ -15,12 +15,20 @@ from ._roots import bracketed_newton
 # SAC and Waterline are not imported (the curves are duck-typed): the fair waterline
 # (_fair, imported by _sac and _waterline) is built to the station rules defined here
 
+FLAT_POWER = 8
+"""M of the flattening bottom (``DesignOptions(sections="flat")``): its deadrise slope
+decays as (1 − s)^M across the bottom, so the wedge under the deadrise line keeps
+about 1/M of the station's half-breadth."""
+
 
 class Stations(eqx.Module):
     """Analytic stations, one row per station (``n_st = options.n_stations``).
 
     Heights ``z`` are above the baseline; the underwater part is, relative to the keel,
-    ``z − z_k = k·y + p·y^q`` for ``0 ≤ y ≤ b`` (Eq. 17) with ``b = B/2``.
+    ``z − z_k = k·b·w(s) + p·y^q`` for ``0 ≤ y ≤ b``, s = y/b, ``b = B/2``, with the
+    deadrise term w(s) = (1 − a)·s + a·(1 − (1 − s)^(M+1))/(M+1) (M = `FLAT_POWER`): at
+    flattening a = 0 it is Eq. (17), z − z_k = k·y + p·y^q; a > 0 (``sections="flat"``)
+    turns the bottom from the deadrise angle at the keel towards the horizontal.
     """
 
     x: Float[Array, " n_st"]
@@ -33,6 +41,8 @@ class Stations(eqx.Module):
     k: Float[Array, " n_st"]
     p: Float[Array, " n_st"]
     q: Float[Array, " n_st"]
+    flattening: Float[Array, " n_st"]
+    """a in [0, 1]; zero for Eq. (17)'s sections."""
     deck: Float[Array, "n_st 2"]
     """Deck point C2 as (y, z)."""
     bezier_mid: Float[Array, "n_st 2"]
@@ -77,19 +87,59 @@ def q_terms(area, b, k, tn):
     return area - k * b**2, 2 * tn * b - area - k * b**2
 
 
+def flat_terms(a):
+    """``(α, γ)`` of the section family of `Stations` at flattening ``a``: its half-area
+    condition is (1 + q)·S = 2q·T_n·b − k·b²·(q·γ − α), so that
+    q = (S − α·k·b²)/(2·T_n·b − S − γ·k·b²) (Eq. (17)'s `q_terms` at a = 0), with
+    α = 1 − a + 2a/((M+1)(M+2)) and γ = 1 − a·M/(M+2)."""
+    m = FLAT_POWER
+    return 1 - a + 2 * a / ((m + 1) * (m + 2)), 1 - a * m / (m + 2)
+
+
+def flat_wedge(q_max: float) -> float:
+    """The wedge coefficient q·γ − α of `flat_terms` at the fullest section of
+    ``sections="flat"`` (a = 1, q = q_max), in place of Eq. (17)'s q − 1."""
+    alpha, gamma = flat_terms(1.0)
+    return q_max * gamma - alpha
+
+
+def flat_section(area, b, k, tn, q_max: float):
+    """The section of ``sections="flat"`` for area S and half-breadth b: Eq. (17) where its q
+    is at most ``q_max``; fuller, q = q_max and the flattening a in (0, 1] that gives the
+    area; fuller still, a = 1 and q from the area. Returns ``(q, a, ok)``, ``ok`` where q > 0
+    (a station too thin for Eq. (17) is not helped by flattening)."""
+    num, den = q_terms(area, b, k, tn)
+    thin_ok = num > 0
+    eq17 = thin_ok & (den > 0) & (num <= q_max * den)
+    # q_max·den(a) = num(a) is linear in a: a·k·b²·(q_max·M/(M+2) − (1 − α₁)) = num − q_max·den
+    alpha1, gamma1 = flat_terms(1.0)
+    slope = k * b**2 * (q_max * (1 - gamma1) - (1 - alpha1))
+    a = jnp.where(slope > 0, (num - q_max * den) / jnp.where(slope > 0, slope, 1.0), jnp.inf)
+    a = jnp.where(eq17, 0.0, jnp.clip(a, 0.0, 1.0))
+    alpha, gamma = flat_terms(a)
+    num_a, den_a = area - alpha * k * b**2, 2 * tn * b - area - gamma * k * b**2
+    ok = thin_ok & (num_a > 0) & (den_a > 0)
+    q = jnp.where(eq17, num / jnp.where(eq17, den, 1.0),
+                  jnp.where(a < 1, q_max, num_a / jnp.where(ok, den_a, 1.0)))
+    return jnp.where(ok, q, 1.0), a, ok
+
+
 def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def above_water_legs(b, q, k, head, yd, zd, draught, delta, degenerate=False):
+def above_water_legs(b, q, k, head, yd, zd, draught, delta, degenerate=False, flattening=None):
     """The tangent lines at the ends of a station's above-water curve: C1 = (b, T) with
-    the tangent of Eq. (17), ∝ (b, k·b + q·(T_n − k·b)) (vertical where ``degenerate``), and
+    the tangent of Eq. (17), ∝ (b, k·b + q·head) with head = T_n − k·b (with
+    ``flattening`` a, ∝ (b, (1 − a)·k·b + q·head), head the power term's height p·b^q;
+    vertical where ``degenerate``), and
     C2 = (y_d, z_d) with (cos δ, sin δ). Returns ``(C1, C2, d1, d2, C2 − C1, det_ok, sa,
     ra)``: unit tangents d1, d2 and the legs of their meeting point,
     C1 + sa·d1 = C2 − ra·d2 (valid where ``det_ok``, the tangents not parallel)."""
     c1 = jnp.stack([b, jnp.broadcast_to(draught, jnp.shape(b))], -1)
     c2 = jnp.stack([yd, zd], -1)
-    d1 = jnp.stack([b, k * b + q * head], -1)
+    keel_part = k * b if flattening is None else (1 - flattening) * k * b
+    d1 = jnp.stack([b, keel_part + q * head], -1)
     d1 = jnp.where(jnp.asarray(degenerate)[..., None], jnp.array([0.0, 1.0]), d1)
     d1 = d1 / jnp.linalg.norm(d1, axis=-1, keepdims=True)
     d2 = jnp.stack([jnp.cos(delta), jnp.sin(delta)], -1)
@@ -146,10 +196,18 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
     degenerate = b <= 1e-9 * scale
     b_s = jnp.where(degenerate, 1.0, b)
     s_s = jnp.where(degenerate, 1.0, area)
-    num, den = q_terms(s_s, b_s, k, tn)
-    q_ok = (num > 0) & (den > 0)
-    q = jnp.where(degenerate, 1.0, jnp.where(q_ok, num / jnp.where(q_ok, den, 1.0), 1.0))
-    head = tn - k * b  # T_n − k·B/2, the height the power term must climb
+    if options.sections == "flat":
+        q, a, q_ok = flat_section(s_s, b_s, k, tn, options.station_q[1])
+        q = jnp.where(degenerate, 1.0, q)
+        a = jnp.where(degenerate, 0.0, a)
+        m = FLAT_POWER
+        head = tn - k * b * (1 - a * m / (m + 1))  # p·b^q = T_n − k·b·w(1)
+    else:
+        num, den = q_terms(s_s, b_s, k, tn)
+        q_ok = (num > 0) & (den > 0)
+        q = jnp.where(degenerate, 1.0, jnp.where(q_ok, num / jnp.where(q_ok, den, 1.0), 1.0))
+        a = None
+        head = tn - k * b  # T_n − k·B/2, the height the power term must climb
     head_ok = head > 0
     pp = jnp.where(degenerate, 0.0, jnp.where(head_ok, head, 1.0) / b_s**q)
 
@@ -161,10 +219,15 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
     )  # (n_st, nu)
     s_pow = jnp.where(s > 0, jnp.where(s > 0, s, 1.0) ** q[:, None], 0.0)
     y_under = s * b[:, None]
-    z_under = zk[:, None] + k[:, None] * y_under + head[:, None] * s_pow
+    if a is None:
+        keel_part = k[:, None] * y_under
+    else:
+        m, a_ = FLAT_POWER, a[:, None]
+        keel_part = k[:, None] * ((1 - a_) * y_under + a_ * b[:, None] * (1 - (1 - s) ** (m + 1)) / (m + 1))
+    z_under = zk[:, None] + keel_part + head[:, None] * s_pow
 
     c1, c2, d1, d2, chord, det_ok, sa, ra = above_water_legs(
-        b, q, k, head, yd, zd, p.draught, delta, degenerate)
+        b, q, k, head, yd, zd, p.draught, delta, degenerate, a)
     # ra = 0 is a stem whose deck point lies on the C1 tangent (zero deck half-breadth):
     # the Bézier is then the straight segment C1–C2, the limit of ra → 0⁺.
     meet = det_ok & (sa > 0) & (ra >= 0)
@@ -222,6 +285,7 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
         k=k,
         p=pp,
         q=q,
+        flattening=jnp.zeros_like(q) if a is None else a,
         deck=c2,
         bezier_mid=mid,
         cubic_above=cubic,

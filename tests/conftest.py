@@ -132,6 +132,13 @@ def fuller_preset(name: str) -> dh.HullParameters:
     return dataclasses.replace(p, displacement=1.1 * float(p.displacement), draught=draught)
 
 
+def shallower_patrol_boat() -> dh.HullParameters:
+    """The patrol boat with 10 % less draught: under curves='fair' no waterline keeps every
+    station of Eq. (17) buildable; with sections='flat' the fuller stations flatten."""
+    p = dh.presets.patrol_boat()
+    return dataclasses.replace(p, draught=0.9 * float(p.draught))
+
+
 def steep_deck_patrol_boat() -> dh.HullParameters:
     """The patrol boat with a 75° deck angle over a deckline 1.3× wider: the waterline and
     deck tangents of many stations do not meet between C1 and C2. The preset's profile

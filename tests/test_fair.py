@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import fuller_preset, steep_deck_patrol_boat
+from conftest import fuller_preset, shallower_patrol_boat, steep_deck_patrol_boat
 from scipy.integrate import quad
 from scipy.interpolate import BSpline
 from scipy.optimize import LinearConstraint, minimize, nnls
@@ -19,14 +19,15 @@ from diffhull._design import solve_curves
 from diffhull._sac import solve_sac
 
 FAIR = dh.DesignOptions(curves="fair")
+FAIR_FLAT = dh.DesignOptions(curves="fair", sections="flat")
 _SLOW = pytest.mark.slow
 
 
-def _hull(p: dh.HullParameters) -> dh.Hull:
+def _hull(p: dh.HullParameters, options: dh.DesignOptions = FAIR) -> dh.Hull:
     """The fair design of ``p``: its curves and stations come from the one compiled design
     program per parameter structure, which the other fair tests (and tests/test_reference.py)
     share, rather than from programs of the stages alone."""
-    return dh.design(p, FAIR, throw=False)
+    return dh.design(p, options, throw=False)
 
 
 def _explicit(curve, lwl):
@@ -34,17 +35,22 @@ def _explicit(curve, lwl):
     return BSpline(np.asarray(curve.knots) * lwl, np.asarray(curve.control_points[:, 1]), 3)
 
 
-@pytest.fixture(scope="module", params=["patrol_boat", "sailing_ship", "fuller patrol_boat", "fuller sailing_ship"])
+@pytest.fixture(scope="module", params=["patrol_boat", "sailing_ship", "fuller patrol_boat", "fuller sailing_ship",
+                                        "shallower patrol_boat"])
 def preset_curves(request):
-    """The presets' fair curves, and those of `conftest.fuller_preset`'s variants (the SAC
-    and waterline solved together)."""
+    """The presets' fair curves, those of `conftest.fuller_preset`'s variants (the SAC and
+    waterline solved together), and of `conftest.shallower_patrol_boat` with
+    ``sections="flat"`` (flattened bottoms: no hull has Eq. (17)'s stations there)."""
     p = _preset(request.param)
-    return p, _hull(p)
+    return p, _hull(p, FAIR_FLAT if request.param.startswith("shallower") else FAIR)
 
 
 def _preset(label: str) -> dh.HullParameters:
-    """A preset by name, or `conftest.fuller_preset`'s variant of it ("fuller <name>")."""
+    """A preset by name, `conftest.fuller_preset`'s variant of it ("fuller <name>") or
+    `conftest.shallower_patrol_boat` ("shallower patrol_boat")."""
     name = label.split()[-1]
+    if label.startswith("shallower"):
+        return shallower_patrol_boat()
     return fuller_preset(name) if label.startswith("fuller") else getattr(dh.presets, name)()
 
 
@@ -86,14 +92,19 @@ def test_fair_curves_meet_table1_to_1e10(preset_curves):
     assert np.all(w(xs) >= -1e-9)
 
 
-def test_fair_stations_are_buildable(preset_curves):
-    """The station conditions of Sec. 3.3 hold at every station of both presets."""
+def test_fair_stations_are_buildable(preset_curves, request):
+    """The station conditions of Sec. 3.3 hold at every station: q within `station_q`, and
+    with ``sections="flat"`` a flattening in [0, 1] (q = q_max where it is positive)."""
     _, hull = preset_curves
     stations = hull.stations
     assert np.all(np.asarray(stations.problem) == 0)
-    q = np.asarray(stations.q)[1:-1]
+    q, a = np.asarray(stations.q)[1:-1], np.asarray(stations.flattening)[1:-1]
     lo, hi = FAIR.station_q
     assert np.all(q >= lo * (1 - 1e-9)) and np.all(q <= hi * (1 + 1e-9))
+    assert np.all((a >= 0) & (a <= 1 + 1e-9))
+    np.testing.assert_allclose(q[a > 0], hi, rtol=1e-9)
+    if request.node.callspec.params["preset_curves"].startswith("shallower"):  # sections="flat"
+        assert np.sum(a > 0) >= 2
 
 
 def _random_qp(rng, n=6, ne=2, ni=12):
@@ -246,10 +257,11 @@ def test_fair_conflict_is_a_named_design_error():
 
 
 def test_fair_waterline_conflict_is_a_named_design_error():
-    """10 % less draught on the patrol boat: no waterline keeps every station buildable, for
-    the SAC alone nor with both curves solved together; the error names the station with no
-    buildable half-breadth for the SAC's area there."""
-    p = dataclasses.replace(dh.presets.patrol_boat(), draught=0.9 * 0.89)
+    """10 % less draught on the patrol boat: no waterline keeps every station of Eq. (17)
+    buildable, for the SAC alone nor with both curves solved together; the error names the
+    station with no buildable half-breadth for the SAC's area there. (With
+    ``sections="flat"`` the hull exists: `preset_curves`.)"""
+    p = shallower_patrol_boat()
     with pytest.raises(dh.WaterlineError, match=r"no waterline half-breadth makes these stations buildable "
                        r".*: x=[0-9.]+ m \(S=[0-9.]+ m\^2\).*solved together"):
         dh.design(p, FAIR)

@@ -153,35 +153,39 @@ def test_closure_directional_derivatives_match_finite_differences(mode):
 
 
 @pytest.mark.slow
-def test_fair_curves_directional_derivatives_match_finite_differences():
-    """curves='fair', both modes: J·d (jvp) and wᵀJ·d (grad) of the hydrostatics against
+@pytest.mark.parametrize("sections", ["eq17", "flat"])
+def test_fair_curves_directional_derivatives_match_finite_differences(sections):
+    """curves='fair' (with either station family), both modes: J·d (jvp) and wᵀJ·d (grad) of the hydrostatics against
     central differences along random directions over every parameter, at both presets and
     at up to five ±10 % draws of the patrol boat's Table 1 scalars that give fair curves and
-    buildable stations (of at most 40 tried; one compiled program per preset's parameter
+    buildable stations (with ``"flat"``, at least one with a flattened station; of at most 40 tried; one compiled program per preset's parameter
     structure). --slow only (over two minutes): the default suite checks the fair curves'
     derivatives against differences (tests/test_fair.py) and the pipeline's below the
     curves (the Jacobians above)."""
-    opts = dh.DesignOptions(curves="fair", n_stations=11, n_ctrl=9, tolerance=1.0)
+    opts = dh.DesignOptions(curves="fair", sections=sections, n_stations=11, n_ctrl=9, tolerance=1.0)
     rng = np.random.default_rng(11)
     patrol = dh.presets.patrol_boat()
     draws = (perturbed(patrol, rng, 0.10) for _ in range(40))
     groups = [[dh.presets.sailing_ship()], itertools.chain([patrol], draws)]
-    checked = 0
+    checked = flattened_checked = 0
     for designs in groups:
         designs = list(designs) if isinstance(designs, list) else designs
         head = designs[0] if isinstance(designs, list) else patrol
         _, unflat, names = _flat(head)
         jvp = jax.jit(lambda v, d: jax.jvp(lambda u: _vector(unflat(u), opts), (v,), (d,)))
         grad = jax.jit(lambda v, w: jax.grad(lambda u: jnp.dot(w, _vector(unflat(u), opts)))(v))
-        usable = jax.jit(lambda v: (lambda h: h.sac.converged & h.waterline.converged
-                                    & jnp.all(h.stations.feasible))(dh.design(unflat(v), opts, throw=False)))
+        usable = jax.jit(lambda v: (lambda hull: (
+            hull.sac.converged & hull.waterline.converged & jnp.all(hull.stations.feasible),
+            jnp.any(hull.stations.flattening > 0)))(dh.design(unflat(v), opts, throw=False)))
         designs = iter(designs)
         first = next(designs)
         for p in itertools.chain([first], designs):
             flat = _flat(p)[0]
-            if not bool(usable(flat)):
+            ok, flattened = (bool(v) for v in usable(flat))
+            if not ok:
                 continue
             checked += 1
+            flattened_checked += flattened
             if checked > 7:
                 break
             free = _free(flat, names)
@@ -198,3 +202,4 @@ def test_fair_curves_directional_derivatives_match_finite_differences():
             terms = g * d
             assert abs(terms.sum() - np.dot(w, fd)) <= 1e-6 * np.sum(np.abs(terms))
     assert checked >= 3, f"only {checked} designs (both presets included) have fair curves and buildable stations"
+    assert sections == "eq17" or flattened_checked >= 1, "no checked design has a flattened station"

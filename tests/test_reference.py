@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import ROOT, fuller_preset, perturbed
+from conftest import ROOT, fuller_preset, perturbed, shallower_patrol_boat
 from scipy.interpolate import BSpline
 
 import diffhull as dh
@@ -161,19 +161,26 @@ def test_closed_stem_is_feasible_whatever_the_rounding(sailing_hull):
 
 
 FAIR = dh.DesignOptions(curves="fair")
+FAIR_FLAT = dh.DesignOptions(curves="fair", sections="flat")
 
 
 @pytest.mark.parametrize("preset", [
-    "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat",
+    "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat", "shallower patrol_boat",
 ])
 def test_reference_agrees_on_fair_curves(preset):
     """curves='fair': the reference's least-distance NNLS + active-set KKT and brentq station
     bounds give the same SAC and waterline, stations and fits; for `conftest.fuller_preset`'s
-    variants also its SAC and waterline solved together (`benchmarks.reference.fair.fair_joint`)."""
+    variants also its SAC and waterline solved together (`benchmarks.reference.fair.fair_joint`);
+    for `conftest.shallower_patrol_boat` with ``sections="flat"``, its flattened sections
+    (`benchmarks.reference.sections`) too."""
     name = preset.split()[-1]
-    p = fuller_preset(name) if preset.startswith("fuller") else getattr(dh.presets, name)()
-    hull = dh.design(p, FAIR, throw=False)
-    ref = reference_design(p, FAIR)
+    options = FAIR_FLAT if preset.startswith("shallower") else FAIR
+    if preset.startswith("shallower"):
+        p = shallower_patrol_boat()
+    else:
+        p = fuller_preset(name) if preset.startswith("fuller") else getattr(dh.presets, name)()
+    hull = dh.design(p, options, throw=False)
+    ref = reference_design(p, options)
     assert ref["sac"]["converged"] and ref["waterline"]["converged"]
     assert bool(hull.sac.converged) and bool(hull.waterline.converged)
     assert np.all(ref["stations"]["feasible"] == np.asarray(hull.stations.feasible))
@@ -183,6 +190,7 @@ def test_reference_agrees_on_fair_curves(preset):
         ("station fit control points", hull.fits.control_points, ref["fit_control_points"]),
     ):
         np.testing.assert_allclose(np.asarray(ours), theirs, rtol=0, atol=1e-8, err_msg=what)
+    np.testing.assert_allclose(np.asarray(hull.stations.flattening), ref["stations"]["flattening"], atol=1e-9)
 
 
 def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_narrow():
@@ -193,8 +201,9 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     which fair curves refuse (``test_fair_waterline_stays_inside_the_deckline``), with any
     section shape too (``sections="rectangle"``). With 10 % less draught, which fair curves
     also refuse (``test_fair_waterline_conflict_is_a_named_design_error``), Eq. (17)'s
-    stations leave no such pair of curves; flat-bottomed ones (``"flat"``) and sections
-    filling their box would."""
+    stations leave no such pair of curves; ``sections="flat"``'s, which fair curves build
+    (`conftest.shallower_patrol_boat` in tests/test_fair.py), and sections filling their
+    box would."""
     from benchmarks.feasibility_bound import buildable
     from benchmarks.reference.pipeline import as_numpy
 
@@ -208,7 +217,7 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     narrow = dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, 0.85 * deck.value))
     assert not buildable(as_numpy(narrow), *args)
     assert not buildable(as_numpy(narrow), *args, sections="rectangle")
-    shallow = as_numpy(dataclasses.replace(base, draught=0.9 * float(base.draught)))
+    shallow = as_numpy(shallower_patrol_boat())
     assert not buildable(shallow, *args)
     assert buildable(shallow, *args, sections="flat") and buildable(shallow, *args, sections="rectangle")
     with pytest.raises(ValueError, match="sections='box'"):

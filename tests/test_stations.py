@@ -113,3 +113,86 @@ def test_infeasible_station_raises_naming_the_parameter():
     bad = dataclasses.replace(p, deadrise_angle=dh.Profile([0.0], [60.0]))
     with pytest.raises(dh.StationError, match="deadrise_angle"):
         dh.design(bad)
+
+
+def _flat_stations(hull, q_max):
+    """The stations of ``hull``'s curves with Eq. (17) and with ``sections="flat"`` at
+    ``q_max``, both eager (no program to compile)."""
+    from diffhull._stations import build_stations
+
+    opts = dh.DesignOptions(sections="flat", station_q=(1.0, q_max))
+    return (build_stations(hull.params, hull.sac, hull.waterline, dh.DesignOptions()),
+            build_stations(hull.params, hull.sac, hull.waterline, opts))
+
+
+def test_flat_sections_meet_area_breadth_keel_angle_and_reduce_to_eq17(preset_hull):
+    """``sections="flat"`` with q_max = 3, below most stations' Eq. (17) q: those stations
+    keep q = 3 (or exceed it only at full flattening, a = 1) and flatten their bottom, z − z_k
+    = k·b·w(s) + p·y^q with w(s) = (1 − a)·s + a·(1 − (1 − s)^(M+1))/(M+1). Each meets its area
+    (SciPy quad of the formula), its breadth at z = T, the deadrise angle at the keel, and G1
+    with the above-water Bézier; the samples lie on it. Stations with q ≤ 3 are Eq. (17)'s,
+    bitwise."""
+    from diffhull._stations import FLAT_POWER as M
+
+    h = preset_hull
+    st, flat = _flat_stations(h, 3.0)
+    T = float(h.params.draught)
+    a_all = np.asarray(flat.flattening)
+    assert np.all((a_all >= 0) & (a_all <= 1)) and np.sum(a_all > 0) >= 3
+    assert np.array_equal(np.asarray(flat.feasible), np.asarray(st.feasible))
+    for i in np.nonzero(~np.asarray(flat.degenerate))[0]:
+        k, pp, q, a = (float(v[i]) for v in (flat.k, flat.p, flat.q, flat.flattening))
+        b, tn, S = float(flat.halfbreadth[i]), float(flat.local_draught[i]), float(flat.area[i])
+        if a == 0:
+            assert float(st.q[i]) <= 3.0
+            np.testing.assert_array_equal(np.asarray(flat.points[i]), np.asarray(st.points[i]))
+            continue
+        assert q == pytest.approx(3.0, rel=1e-14) if a < 1 else q >= 3.0
+
+        def z(y, k=k, pp=pp, q=q, a=a, b=b):
+            s = y / b
+            return k * b * ((1 - a) * s + a * (1 - (1 - s) ** (M + 1)) / (M + 1)) + pp * y**q
+
+        half = quad(lambda y, tn=tn, z=z: tn - z(y), 0.0, b, epsabs=0, epsrel=1e-13)[0]
+        assert half == pytest.approx(S / 2, rel=1e-10)
+        assert float(flat.keel_z[i]) + z(b) == pytest.approx(T, abs=1e-12)
+        keel_slope = (z(1e-7 * b) - z(0.0)) / (1e-7 * b)
+        assert keel_slope == pytest.approx(k, rel=1e-5)
+        pts = np.asarray(flat.points[i])
+        np.testing.assert_allclose(pts[:40, 1], float(flat.keel_z[i]) + z(pts[:40, 0]), atol=1e-12)
+        slope = k * (1 - a) + pp * q * b ** (q - 1)  # dz/dy at the waterline: w'(1) = 1 − a
+        start = np.asarray(flat.bezier_mid[i]) - np.array([b, T])
+        np.testing.assert_allclose(start / np.linalg.norm(start), np.array([1.0, slope]) / np.hypot(1.0, slope),
+                                   atol=1e-10)
+
+
+def test_flat_section_is_continuous_and_its_derivatives_match_differences():
+    """`flat_section`'s (q, a) along growing areas: a leaves 0 where Eq. (17)'s q reaches
+    q_max and reaches 1 where q leaves q_max, both continuously; forward and reverse
+    derivatives match central differences in each regime."""
+    import jax
+    import jax.numpy as jnp
+
+    from diffhull._stations import flat_section
+
+    b, k, tn, q_max = 2.0, 0.35, 1.1, 10.0
+    full = 2 * tn * b - k * b**2  # Eq. (17)'s q → ∞
+    areas = np.linspace(0.5 * full, 1.3 * full, 4001)
+    q, a, ok = (np.asarray(v) for v in flat_section(jnp.asarray(areas), b, k, tn, q_max))
+    assert ok.all() and np.all(np.diff(a) >= 0) and np.all(np.diff(q) >= -1e-12)
+    assert a[0] == 0 and a[-1] == 1 and np.any((a > 0) & (a < 1))
+    assert np.max(np.abs(np.diff(a))) < 1e-2 and np.max(np.abs(np.diff(q))) < 0.5
+    f = jax.jit(lambda v: jnp.stack(flat_section(v[0], v[1], v[2], v[3], q_max)[:2]))
+    for S in (1.1 * full, 1.28 * full):  # flattening at q_max, then fully flat
+        v = jnp.array([S, b, k, tn])
+        jac_f, jac_r = np.asarray(jax.jacfwd(f)(v)), np.asarray(jax.jacrev(f)(v))
+        fd = np.stack([(np.asarray(f(v + e)) - np.asarray(f(v - e))) / 2e-6 for e in 1e-6 * np.eye(4)], -1)
+        np.testing.assert_allclose(jac_f, fd, rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(jac_r, jac_f, rtol=1e-12, atol=1e-14)
+
+
+def test_sections_option_is_checked():
+    with pytest.raises(ValueError, match="options.sections='round'"):
+        dh.DesignOptions(sections="round")
+    with pytest.raises(ValueError, match="q_max >= 2 with sections='flat'"):
+        dh.DesignOptions(sections="flat", station_q=(1.0, 1.5))

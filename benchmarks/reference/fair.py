@@ -18,6 +18,7 @@ import scipy.linalg
 import scipy.optimize
 from scipy.interpolate import BSpline
 
+from . import sections as _sections
 from .bspline import clamped_uniform_knots
 
 SAMPLES, SIDE, SAC_SIDE = 48, 40, 80  # samples: along x; slope each side of the WL's / SAC's maximum
@@ -155,8 +156,10 @@ def fair_sac(p, n) -> np.ndarray:
     return np.stack([L * greville, c], -1), ok
 
 
-def breadth_bounds(p, area, xi, q_range, profile, meet=True):
-    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range``, T_n > k·b, b no wider
+def breadth_bounds(p, area, xi, q_range, profile, meet=True, sections="eq17"):
+    """Per-station half-breadth bounds: q of Eq. (17) in ``q_range`` (``sections="flat"``:
+    fuller up to the fully flattened section of `benchmarks.reference.sections` at
+    q_max), T_n > k·b, b no wider
     than the deckline and, with ``meet``, the above-water tangents meeting at a point whose
     legs from C1 and C2 are at least LEG of the chord C1C2 (the point found by a 2×2 solve;
     the feasible interval by a grid over b, its ends by `scipy.optimize.brentq`)."""
@@ -177,12 +180,19 @@ def breadth_bounds(p, area, xi, q_range, profile, meet=True):
 
         def margin(bb):
             """≥ 0 where b = bb is allowed (apart from q ≥ q_min and the head bound)."""
-            qq = q(bb)
-            if not np.isfinite(qq):
-                return -1.0
-            m = 1 - qq / q_max
+            if sections == "flat":
+                qq, aa, good = (float(v) for v in _sections.flat_section(S, bb, kk, t, q_max))
+                if not good:
+                    return -1.0
+                m = 1 - S / _sections.full_area(bb, kk, t, q_max, 1.0)
+                head = t - kk * bb * ((1 - aa) + aa * _sections.W_END)
+            else:
+                qq, aa, head = q(bb), 0.0, t - kk * bb
+                if not np.isfinite(qq):
+                    return -1.0
+                m = 1 - qq / q_max
             if meet:
-                d1 = np.array([bb, kk * bb + qq * (t - kk * bb)])
+                d1 = np.array([bb, (1 - aa) * kk * bb + qq * head])
                 d1 /= np.linalg.norm(d1)
                 chord = c2 - np.array([bb, p.draught])
                 if d1[0] * d2[1] - d1[1] * d2[0] <= 0:
@@ -198,6 +208,8 @@ def breadth_bounds(p, area, xi, q_range, profile, meet=True):
             top = min(top, scipy.optimize.brentq(lambda bb: q(bb) - q_min, 1e-9, cap, xtol=1e-15, rtol=1e-15))
         # q is defined above the smaller root b0 of 2·T_n·b − S − k·b²
         b0 = S / (2 * t) if kk == 0 else (t - np.sqrt(max(t * t - kk * S, 0.0))) / kk
+        if sections == "flat":  # fuller sections reach below it
+            b0 = S / (2 * t)
         end = min(top, cap)
         grid = np.linspace(b0 * (1 + 1e-12) + 1e-15, end, 2001)
         good = np.array([margin(bb) >= 0 for bb in grid])
@@ -227,7 +239,7 @@ def _one_maximum(c, knots, t_split):
     return bool(np.all(y >= -ty) and np.all(ok_d))
 
 
-def fair_waterline(p, area, n, n_stations, q_range, profile):
+def fair_waterline(p, area, n, n_stations, q_range, profile, sections="eq17"):
     """Control polygon (n, 2) of the fair waterline for the SAC's station ``area``."""
     knots, greville, _, _, gram = _static(n)
     L = p.lwl
@@ -236,7 +248,7 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
     xi = np.linspace(0, 1, n_stations)[1:-1]
     # the station bounds with the above-water tangents meeting first, then without them
     for meet in (True, False):
-        c, ok = _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b, scale)
+        c, ok = _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b, scale, sections)
         if ok:
             break
     c = c * scale
@@ -244,9 +256,9 @@ def fair_waterline(p, area, n, n_stations, q_range, profile):
     return np.stack([L * greville, c], -1), ok
 
 
-def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b, scale):
+def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b, scale, sections):
     """Ordinates (scaled) of the fairest one-maximum waterline inside `breadth_bounds`."""
-    lo, hi, possible = breadth_bounds(p, area, xi, q_range, profile, meet)
+    lo, hi, possible = breadth_bounds(p, area, xi, q_range, profile, meet, sections)
     rows = _basis(knots, xi)
     fin = np.isfinite(hi)
     tp = np.linspace(0, 1, SAMPLES + 1)
@@ -269,11 +281,12 @@ def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b,
     return (best[1] if ok else ci), ok and bool(np.all(possible))
 
 
-def fair_joint(p, n, n_stations, q_range, profile):
+def fair_joint(p, n, n_stations, q_range, profile, sections="eq17"):
     """The SAC and waterline solved together (where the waterline for the SAC alone cannot
     keep every station buildable): both curves' equalities and shape rows, y ≥ 0 for the
     waterline, T_n > k·b, b no wider than the deckline, and Eq. (17)'s q in ``q_range``,
-    (1 + q)·S ≶ 2q·T_n·b − (q − 1)·k·b²; the fairest pair with one widest point over the
+    (1 + q)·S ≶ 2q·T_n·b − (q − 1)·k·b² (with ``sections="flat"`` the q_max side's wedge is
+    `benchmarks.reference.sections.flat_wedge`); the fairest pair with one widest point over the
     same candidates. Each candidate: `_qp` with the concave right side replaced by its
     tangent at the previous solution's half-breadths (from b = 0) until they stop moving,
     where the KKT conditions are the exact ones; the exact constraints checked at the end.
@@ -302,18 +315,20 @@ def fair_joint(p, n, n_stations, q_range, profile):
     q_min, q_max = q_range
     sign = np.concatenate([np.ones(xi.size), -np.ones(xi.size)])
     qq = np.concatenate([np.full(xi.size, q_max), np.full(xi.size, q_min)])
+    wedge_max = _sections.flat_wedge(q_max) if sections == "flat" else q_max - 1
+    wedge = np.concatenate([np.full(xi.size, wedge_max), np.full(xi.size, q_min - 1)])
     kk, tt, RR = np.tile(k, 2), np.tile(tn, 2), np.vstack([R, R])
 
     def station_rows(b0):
         """The station constraints with their right side's tangent at half-breadths ``b0``."""
         bb = np.tile(b0, 2)
         G = sign[:, None] * np.hstack([((1 + qq) * s_sac)[:, None] * RR,
-                                       ((-2 * qq * tt + 2 * (qq - 1) * kk * bb) * s_wl)[:, None] * RR])
-        return G, sign * (qq - 1) * kk * bb**2
+                                       ((-2 * qq * tt + 2 * wedge * kk * bb) * s_wl)[:, None] * RR])
+        return G, sign * wedge * kk * bb**2
 
     def exact(z):
         S, bb = s_sac * RR @ z[:n], s_wl * RR @ z[n:]
-        return sign * ((1 + qq) * S - 2 * qq * tt * bb + (qq - 1) * kk * bb**2) / (tt * s_wl + s_sac)
+        return sign * ((1 + qq) * S - 2 * qq * tt * bb + wedge * kk * bb**2) / (tt * s_wl + s_sac)
 
     def solve(G, h):
         b0 = np.zeros(xi.size)

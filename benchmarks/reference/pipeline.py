@@ -34,6 +34,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from . import sections
 from .bspline import averaged_knots, basis_matrices, clamped_uniform_knots, curve_derivatives
 
 SAC_KNOTS = np.array([0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
@@ -93,6 +94,7 @@ class RefOptions:
     curves: str = "paper"
     curve_ctrl: int = 16
     station_q: tuple = (1.0, 10.0)
+    sections: str = "eq17"
 
 
 def as_options(options) -> RefOptions:
@@ -351,7 +353,8 @@ def even_length_params(lin, head, q, n):
 
 def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_KNOTS,
                    wl_knots=WL_KNOTS) -> dict:
-    """Sec. 3.3 at ``n_stations`` evenly spaced x in [0, LWL] (Eq. 17 and the Bézier)."""
+    """Sec. 3.3 at ``n_stations`` evenly spaced x in [0, LWL] (Eq. 17, or with
+    ``sections="flat"`` the family of `benchmarks.reference.sections`, and the Bézier)."""
     n = opts.n_stations
     xi = np.linspace(0.0, 1.0, n)
     x = p.lwl * xi
@@ -373,7 +376,13 @@ def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_
     den = 2 * tn * bs - ss - k * bs**2
     q_ok = (num > 0) & (den > 0)
     q = np.where(degenerate | ~q_ok, 1.0, num / np.where(q_ok, den, 1.0))
+    a = np.zeros_like(q)
     head = tn - k * b
+    if opts.sections == "flat":
+        qf, a, q_ok = sections.flat_section(ss, bs, k, tn, opts.station_q[1])
+        a = np.where(degenerate, 0.0, a)
+        q = np.where(degenerate | ~q_ok, 1.0, qf)
+        head = tn - k * b * ((1 - a) + a * sections.W_END)
     head_ok = head > 0
     head_s = np.where(head_ok, head, 1.0)
     pp = np.where(degenerate, 0.0, head_s / bs**q)
@@ -382,11 +391,11 @@ def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_
     s = even_length_params(np.sqrt(1 + k**2) * b, head_s, q, nu)
     s_pow = np.where(s > 0, np.where(s > 0, s, 1.0) ** q[:, None], 0.0)
     y_under = s * b[:, None]
-    z_under = zk[:, None] + k[:, None] * y_under + head[:, None] * s_pow
+    z_under = zk[:, None] + k[:, None] * b[:, None] * sections.deadrise_shape(s, a[:, None]) + head[:, None] * s_pow
 
     c1 = np.stack([b, np.full_like(b, p.draught)], -1)
     c2 = np.stack([yd, zd], -1)
-    d1 = np.stack([b, k * b + q * head], -1)  # ∝ (1, k + p·q·b^(q−1))
+    d1 = np.stack([b, (1 - a) * k * b + q * head], -1)  # ∝ (1, k·w'(1) + p·q·b^(q−1))
     d1[degenerate] = (0.0, 1.0)
     d1 = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
     d2 = np.stack([np.cos(delta), np.sin(delta)], -1)
@@ -426,7 +435,7 @@ def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_
     )
     return {
         "x": x, "area": area, "halfbreadth": b, "keel_z": zk, "local_draught": tn, "k": k,
-        "p": pp, "q": q, "deck": c2, "bezier_mid": mid, "points": points,
+        "p": pp, "q": q, "flattening": a, "deck": c2, "bezier_mid": mid, "points": points,
         "tangent_keel": tangent_keel, "tangent_deck": tangent_deck, "degenerate": degenerate,
         "straight": straight, "problem": problem, "feasible": problem == 0,
     }
@@ -650,7 +659,7 @@ def fair_sequential(params, options=None):
     knots = clamped_uniform_knots(opts.curve_ctrl, CURVE_DEGREE)
     xi = np.linspace(0.0, 1.0, opts.n_stations)[1:-1]
     area = _curve_y(sac_cp, knots, xi)  # X(t) = LWL·t
-    wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p))
+    wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.sections)
     return sac_cp, sac_ok, wl_cp, wl_ok
 
 
@@ -661,7 +670,7 @@ def fair_curves(p: RefParams, opts: RefOptions):
     sac_cp, sac_ok, wl_cp, wl_ok = fair_sequential(p, opts)
     knots = clamped_uniform_knots(opts.curve_ctrl, CURVE_DEGREE)
     if sac_ok and not wl_ok:  # the waterline for this SAC leaves a station unbuildable: both together
-        sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p))
+        sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.sections)
         if ok:
             sac_cp, wl_cp, wl_ok = sac_j, wl_j, True
     sac = {"control_points": sac_cp, "converged": sac_ok, "realistic": sac_ok, "knots": knots}
