@@ -38,9 +38,9 @@ from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions, HullParameters
 from ._qp import QP, solve_qp, unit_rows
 from ._stations import (
-    FLAT_POWER,
     _cross,
     above_water_legs,
+    flat_head,
     flat_section,
     flat_wedge,
     q_terms,
@@ -215,8 +215,7 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         if options.sections != "flat":
             return q, None, tn - k * b
         q_f, a, ok = flat_section(S, b, k, tn, q_max)
-        m = FLAT_POWER
-        return jnp.where(a > 0, jnp.where(ok, q_f, jnp.inf), q), a, tn - k * b * (1 - a * m / (m + 1))
+        return jnp.where(a > 0, jnp.where(ok, q_f, jnp.inf), q), a, flat_head(tn, k, b, a)
 
     def legs(b, S, k, tn, yd, zd, delta):
         """``(f1, f2)`` at half-breadth b with the station's section there (`section`): the

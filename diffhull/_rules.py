@@ -168,8 +168,8 @@ def _parameter_problems(p: HullParameters, options: DesignOptions | None = None)
 
 STATION_RULES = {
     1: ("area, half-breadth, draught, deadrise_angle",
-        "needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0; with sections='flat', 4S < 4*T_n*B - k*B^2/5): "
-        "lower deadrise_angle or change the area/breadth/draught"),
+        ("needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0; with sections='flat', 4S < 4*T_n*B - k*B^2/5): "
+         "lower deadrise_angle or change the area/breadth/draught")),
     2: ("draught, centreline, deadrise_angle",
         "needs T_n > k*B/2 (the dead-rise line must stay below the waterline)"),
     4: ("deckline_height, draught", "the deck (deckline_height) must be above the waterline (draught)"),

@@ -103,6 +103,13 @@ def flat_wedge(q_max: float) -> float:
     return q_max * gamma - alpha
 
 
+def flat_head(tn, k, b, a):
+    """The power term's height p·b^q = T_n − k·b·w(1) of the section of `Stations` at
+    flattening ``a`` (T_n − k·b for Eq. (17))."""
+    m = FLAT_POWER
+    return tn - k * b * (1 - a * m / (m + 1))
+
+
 def flat_section(area, b, k, tn, q_max: float):
     """The section of ``sections="flat"`` for area S and half-breadth b: Eq. (17) where its q
     is at most ``q_max``; fuller, q = q_max and the flattening a in (0, 1] that gives the
@@ -200,8 +207,7 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
         q, a, q_ok = flat_section(s_s, b_s, k, tn, options.station_q[1])
         q = jnp.where(degenerate, 1.0, q)
         a = jnp.where(degenerate, 0.0, a)
-        m = FLAT_POWER
-        head = tn - k * b * (1 - a * m / (m + 1))  # p·b^q = T_n − k·b·w(1)
+        head = flat_head(tn, k, b, a)
     else:
         num, den = q_terms(s_s, b_s, k, tn)
         q_ok = (num > 0) & (den > 0)
