@@ -185,7 +185,7 @@ def breadth_bounds(p, area, xi, q_range, profile, meet=True, sections="eq17"):
                 if not good:
                     return -1.0
                 m = 1 - S / _sections.full_area(bb, kk, t, q_max, 1.0)
-                head = t - kk * bb * ((1 - aa) + aa * _sections.W_END)
+                head = _sections.head(bb, kk, t, aa)
             else:
                 qq, aa, head = q(bb), 0.0, t - kk * bb
                 if not np.isfinite(qq):

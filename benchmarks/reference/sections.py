@@ -24,6 +24,11 @@ W_END = float(deadrise_shape(1.0, 1.0))  # w(1) at a = 1
 W_INT = scipy.integrate.quad(lambda s: deadrise_shape(s, 1.0), 0.0, 1.0, epsabs=1e-14, epsrel=1e-14)[0]
 
 
+def head(b, k, tn, a):
+    """The power term's height T_n − k·b·w(1) at flattening ``a``."""
+    return tn - k * b * ((1 - a) + a * W_END)
+
+
 def full_area(b, k, tn, q, a):
     """Full underwater area 2·∫₀^b (T_n − z) dy of the section (q, a) with half-breadth b."""
     w_int, w_end = (1 - a) / 2 + a * W_INT, (1 - a) + a * W_END
@@ -45,8 +50,7 @@ def flat_section(S, b, k, tn, q_max):
         rest = tn - k * b * W_INT - S / (2 * b)
         q1 = (tn - k * b * W_END) / rest - 1
     q = np.where(a == 0, q17, np.where(S <= a1, q_max, q1))
-    head = tn - k * b * ((1 - a) + a * W_END)
-    ok = np.isfinite(q) & (q > 0) & (S - k * b**2 > 0) & (head > 0) & ((a < 1) | (rest > 0))
+    ok = np.isfinite(q) & (q > 0) & (S - k * b**2 > 0) & (head(b, k, tn, a) > 0) & ((a < 1) | (rest > 0))
     return np.where(ok, q, np.nan), a, ok
 
 
