@@ -116,27 +116,25 @@ def _independent(basis_eq, G, active):
     from the span of the equalities and the rows chosen before, while that exceeds 1e-7;
     at most n − (number of equalities) rows. Densely sampled shape rows that are active
     along an interval (a flat of the SAC) are nearly dependent, and this keeps the
-    subset that spans them well conditioned."""
+    subset that spans them well conditioned. The rows' residuals are updated by one
+    projection per row chosen (modified Gram–Schmidt)."""
     n, ne = basis_eq.shape
-    basis0 = jnp.zeros((n, n)).at[:, :ne].set(basis_eq)
     g_norm = jnp.maximum(jnp.linalg.norm(G, axis=1), 1e-300)
 
     def body(carry):
-        vecs, count, keep, _ = carry
-        r = G - (G @ vecs) @ vecs.T
+        r, count, keep, _ = carry
         far = jnp.where(active & ~keep, jnp.linalg.norm(r, axis=1) / g_norm, -1.0)
         j = jnp.argmax(far)
         ok = (far[j] > 1e-7) & (count < n)
-        slot = jnp.minimum(count, n - 1)
-        nr = jnp.linalg.norm(r[j])
-        col = jnp.where(ok, r[j] / jnp.where(ok, nr, 1.0), vecs[:, slot])
-        vecs = jax.lax.dynamic_update_slice(vecs, col[:, None], (0, slot))
-        return vecs, count + ok.astype(count.dtype), keep.at[j].set(keep[j] | ok), ~ok
+        col = r[j] / jnp.where(ok, jnp.linalg.norm(r[j]), 1.0)
+        r = jnp.where(ok, r - (r @ col)[:, None] * col[None, :], r)
+        return r, count + ok.astype(count.dtype), keep.at[j].set(keep[j] | ok), ~ok
 
     def running(carry):
         return ~carry[3]
 
-    init = (basis0, jnp.asarray(ne), jnp.zeros(G.shape[0], bool), jnp.asarray(False))
+    r0 = G - (G @ basis_eq) @ basis_eq.T
+    init = (r0, jnp.asarray(ne), jnp.zeros(G.shape[0], bool), jnp.asarray(False))
     return jax.lax.while_loop(running, body, init)[2]
 
 
