@@ -20,10 +20,11 @@ def _same(a, b):
 @pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
 def test_params_file_round_trips_exactly(preset):
     p = getattr(dh.presets, preset)()
-    text = dh.params_toml(p, dh.DesignOptions(n_ctrl=10, closure=True))
+    options = dh.DesignOptions(n_ctrl=10, closure=True, curves="fair", sections="flat")
+    text = dh.params_toml(p, options)
     q, opts = dh.parse_params(text)
     assert _same(p, q)
-    assert opts == dh.DesignOptions(n_ctrl=10, closure=True)
+    assert opts == options
     for name in ("displacement", "lcb", "centreline", "deck_angle"):
         assert name in text
     assert "[m^3]" in text and "[deg]" in text  # units in the key docs
@@ -450,3 +451,18 @@ def test_hull_view_equal_scales_filling_the_canvas_with_the_waterline(patrol_hul
         assert painted.mean() > 0.45  # a solid, not a wireframe
         navy = np.all(np.abs(image[rows] - (0.05, 0.15, 0.45)) < 0.08, axis=2)
         assert navy.sum() > 500  # the design waterline is drawn
+
+
+def test_curve_and_section_flags_set_the_options(tmp_path):
+    """--curves and --sections override a parameter file's [options] (no design is run)."""
+    import argparse
+
+    from diffhull._cli import _inputs
+
+    file = tmp_path / "p.toml"
+    file.write_text(dh.params_toml(dh.presets.patrol_boat(), dh.DesignOptions(n_ctrl=10)))
+    flags = {"params": str(file), "preset": None, "n_stations": None, "n_ctrl": None, "closure": False}
+    _, options, _ = _inputs(argparse.Namespace(**flags, curves="fair", sections="flat"))
+    assert (options.curves, options.sections, options.n_ctrl) == ("fair", "flat", 10)
+    _, options, _ = _inputs(argparse.Namespace(**flags, curves=None, sections=None))
+    assert (options.curves, options.sections) == ("paper", "eq17")
