@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ._params import PROFILE_FIELDS, SCALAR_FIELDS, DesignOptions, HullParameters, _hermite
-from ._stations import FLAT_POWER
+from ._stations import flat_terms
 
 MAGNITUDE = 1e12
 """Largest allowed |value| of a scalar parameter: the design forms products of up to five
@@ -141,11 +141,12 @@ def _parameter_problems(p: HullParameters, options: DesignOptions | None = None)
             f"displacement = {disp:.6g} m^3 >= awp * max(draught - centreline) = {awp:.6g} * "
             f"{tn_max:.6g} = {awp * tn_max:.6g} m^3; every section needs S < T_n * B, so "
             f"allowed: displacement < {awp * tn_max:.6g} m^3")
-    # the same rule at the transom/bow station itself
+    # the same rule at the transom/bow station itself, for its fullest section (q → ∞):
+    # S < 2b·T_n − γ·k·b², γ of `flat_terms` at flattening 0 (Eq. (17)) or 1 (sections="flat")
+    wedge = _FULLEST_WEDGE[options.sections]
+    rule = "k*b^2" if wedge == 1 else f"k*b^2/{1 / wedge:g}"
     for end, xi in (("aft", 0), ("fore", -1)):
         a, b = _f(getattr(p, f"sac_area_{end}")), _f(getattr(p, f"wl_halfbreadth_{end}"))
-        # the fullest section: Eq. (17)'s q → ∞, or its fully flattened bottom (w(s) of Stations)
-        wedge, rule = (1.0, "k*b^2") if options.sections != "flat" else (2 / (FLAT_POWER + 2), f"k*b^2/{(FLAT_POWER + 2) / 2:g}")
         lim = 2 * b * (T - zk[xi]) - wedge * math.tan(math.radians(beta[xi])) * b**2
         if b > 0 and a >= lim:
             bad([f"sac_area_{end}", f"wl_halfbreadth_{end}", "draught", "deadrise_angle"],
@@ -166,9 +167,13 @@ def _parameter_problems(p: HullParameters, options: DesignOptions | None = None)
     return out
 
 
+_FULLEST_WEDGE = {"eq17": float(flat_terms(0.0)[1]), "flat": float(flat_terms(1.0)[1])}
+"""γ of the fullest section of each family (`diffhull._stations.flat_terms`, q → ∞)."""
+
 STATION_RULES = {
     1: ("area, half-breadth, draught, deadrise_angle",
-        ("needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0; with sections='flat', 4S < 4*T_n*B - k*B^2/5): "
+        (f"needs k*B^2 < 4S < 4*T_n*B - k*B^2 (q > 0; with sections='flat', "
+         f"4S < 4*T_n*B - k*B^2/{1 / _FULLEST_WEDGE['flat']:g}): "
          "lower deadrise_angle or change the area/breadth/draught")),
     2: ("draught, centreline, deadrise_angle",
         "needs T_n > k*B/2 (the dead-rise line must stay below the waterline)"),
