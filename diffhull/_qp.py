@@ -196,8 +196,8 @@ def _interior_point(Q, q, G, h):
     def residuals(u, s, z):
         return Q @ u + q + G.T @ z, G @ u + s - h
 
-    def converged(rd, rp, s, z, mu=1e-13):
-        return (jnp.max(jnp.abs(rd)) < 1e-12) & (jnp.max(jnp.abs(rp)) < 1e-12) & (s @ z / m < mu)
+    def converged(rd, rp, mu, below=1e-13):
+        return (jnp.max(jnp.abs(rd)) < 1e-12) & (jnp.max(jnp.abs(rp)) < 1e-12) & (mu < below)
 
     def rhs(s, z, rd, rp, rc):  # of the reduced (normal-equations) Newton system
         return -rd - G.T @ ((z * rp - rc) / s)
@@ -226,18 +226,19 @@ def _interior_point(Q, q, G, h):
         a = 0.99 * jnp.minimum(max_step(s, ds), max_step(z, dz))
         new = (u + a * du, s + a * ds, z + a * dz)
         nrd, nrp = residuals(*new)
+        sz = new[1] @ new[2]
         # a non-finite step keeps the iterate, and would recur identically every step after
         broken = ~jnp.all(jnp.isfinite(new[0]))
         keep = done | broken
         u, s, z, rd, rp = (jnp.where(keep, old, nw) for old, nw in zip((u, s, z, rd, rp), (*new, nrd, nrp)))
-        save = ~keep & ~got & converged(nrd, nrp, new[1], new[2])
+        save = ~keep & ~got & converged(nrd, nrp, sz / m)
         first = tuple(jnp.where(save, nw, old) for old, nw in zip(first, (*new, nrd, nrp)))
         got = got | save
         # a slack at ~0 with no complementarity left (e.g. two rows that pin a value, so no
         # strict interior): later steps no longer change which rows are active
-        stalled = (jnp.min(new[1]) < 1e-20) & (new[1] @ new[2] / m < 1e-20)
-        diverging = got & (new[1] @ new[2] > first[1] @ first[2])
-        stop = converged(nrd, nrp, new[1], new[2], 1e-16) | broken | stalled | diverging | _infeasible(G, h, new[2])
+        stalled = (jnp.min(new[1]) < 1e-20) & (sz / m < 1e-20)
+        diverging = got & (sz > first[1] @ first[2])
+        stop = converged(nrd, nrp, sz / m, 1e-16) | broken | stalled | diverging | _infeasible(G, h, new[2])
         return i + 1, u, s, z, rd, rp, done | stop, first, got
 
     def running(state):
@@ -245,10 +246,10 @@ def _interior_point(Q, q, G, h):
 
     start = (u0, s0, z0, *residuals(u0, s0, z0))
     init = (0, *start, jnp.asarray(False), start, jnp.asarray(False))
-    steps, *last, _, first, got = jax.lax.while_loop(running, step, init)
-    u, s, z, rd, rp = (jnp.where(got & ~converged(*last[3:], last[1], last[2], 1e-16), f, v)
-                       for f, v in zip(first, last))
-    return s, z, steps, u, converged(rd, rp, s, z)
+    steps, u, s, z, rd, rp, _, first, got = jax.lax.while_loop(running, step, init)
+    back = got & ~converged(rd, rp, s @ z / m, 1e-16)  # stalled or diverged past 1e-13
+    u, s, z, rd, rp = (jnp.where(back, f, v) for f, v in zip(first, (u, s, z, rd, rp)))
+    return s, z, steps, u, converged(rd, rp, s @ z / m)
 
 
 def reduce_to_null_space(H, A, b, G, h):
