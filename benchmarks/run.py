@@ -125,9 +125,8 @@ def bench_compile_and_gradient(p, opts, repeat, out, do_gradient):
 
 def bench_curves(p, repeat):
     """The SAC and waterline stage alone and a whole design, under ``curves="paper"`` (the
-    2 × 2 Newton solves from ten starts) and ``curves="fair"`` (the QPs; in a vmapped batch
-    the joint QPs run for every design, as both sides of a `jax.lax.cond` do), for one design
-    and per design of a vmapped batch of 100."""
+    2 × 2 Newton solves from ten starts) and ``curves="fair"`` (the QPs), for one design and
+    per design of a vmapped batch of 100 (a fair batch is solved one design at a time)."""
     from diffhull._design import solve_curves
 
     batch = _batch(p, 100)

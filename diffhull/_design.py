@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import equinox as eqx
 import jax
@@ -10,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from ._batching import one_design_at_a_time
 from ._errors import STATUS, DesignError, ParameterError
 from ._fit import fit_stations
 from ._hull import Hull
@@ -41,13 +43,20 @@ def solve_curves(params: HullParameters, options: DesignOptions) -> tuple[SAC, W
     """The SAC (Sec. 3.1), then the waterline (Sec. 3.2). With ``curves="fair"``, where the
     SAC is realistic but no waterline keeps every station buildable for its areas, both
     curves are solved together (`diffhull._fair.joint_ordinates`, about the half-breadths
-    those areas need) and replace the pair where that finds realistic ones
-    (`jax.lax.cond`: under vmap both run)."""
+    those areas need) and replace the pair where that finds realistic ones. The fair curves
+    of a vmapped batch are solved one design at a time (`one_design_at_a_time`), so that
+    each design solves only the QPs its `jax.lax.cond` branches take."""
+    if options.curves != "fair":
+        sac = solve_sac(params, options)
+        return sac, solve_waterline(params, options, sac=sac)
+    return one_design_at_a_time(functools.partial(_fair_curves, options=options))(params)
+
+
+def _fair_curves(params: HullParameters, options: DesignOptions) -> tuple[SAC, Waterline]:
+    from ._fair import joint_ordinates, station_breadth_bounds
+
     sac = solve_sac(params, options)
     wl = solve_waterline(params, options, sac=sac)
-    if options.curves != "fair":
-        return sac, wl
-    from ._fair import joint_ordinates, station_breadth_bounds
 
     def joint():
         area = station_areas(params, sac, options)

@@ -55,7 +55,7 @@ _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL 
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
 _CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, finer than the rows'
 _LEG = (0.35, 0.15)  # least legs of a station's above-water Bézier from C1 and from C2 / chord C1C2
-_JOINT_PASSES = 12  # relinearisations of the joint SAC and waterline's station condition
+_JOINT_PASSES = 12  # most relinearisations of the joint SAC and waterline's station condition
 
 
 @functools.lru_cache(maxsize=16)
@@ -330,9 +330,9 @@ def _best_waterline(cs, oks, energies, knots):
 
 def _solve_waterline_qps(p, lo, hi, options):
     """`_best_waterline` of the `_waterline_qps` for bounds ``lo``, ``hi``: the QP without the
-    one-maximum rows first, the candidate widest points only where it has more than one
-    widest point (`jax.lax.cond`: under vmap both run). Returns ``((c, ok, realistic),
-    scale)``, ``c`` scaled."""
+    one-maximum rows first, the candidate widest points only where it is feasible but has
+    more than one widest point (each candidate adds rows to it, so where it is infeasible
+    so are they). Returns ``((c, ok, realistic), scale)``, ``c`` scaled."""
     (H, A, b, G, h), scale = _waterline_qps(p, lo, hi, options)
     knots = _static(options.curve_ctrl)[0]
 
@@ -345,14 +345,14 @@ def _solve_waterline_qps(p, lo, hi, options):
     def candidates():
         return _best_waterline(*jax.vmap(solve)(G[1:], h[1:]), knots)
 
-    return jax.lax.cond(good0, lambda: (c0, ok0, good0), candidates), scale
+    return jax.lax.cond(good0 | ~ok0, lambda: (c0, ok0, good0), candidates), scale
 
 
 def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
     """Half-breadth ordinates of the fair waterline, kept inside `station_breadth_bounds` for
     the SAC's ``area`` at the interior stations: those with the above-water tangents meeting
     (every station a quadratic Bézier above water) where that waterline exists, else those
-    without (some stations then cubic above water; `jax.lax.cond`, so under vmap both run).
+    without (some stations then cubic above water).
     Returns ``(c, ok, realistic, possible)``."""
 
     def with_bounds(meet):
@@ -442,29 +442,45 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     """The fairest SAC and waterline together (`_joint_qps`), for designs where the waterline
     fitted to the SAC alone cannot keep every station buildable. The station condition is
     linearised about the half-breadths ``b0`` to choose the waterline's widest-point
-    candidate, then about each solution's own half-breadths, `_JOINT_PASSES` times: at a
-    fixed point the linearised KKT conditions are the exact ones. ``ok`` requires the last
-    pass to move the station half-breadths by < 1e-9 of the largest. Returns ``((c_sac,
-    c_wl), ok, sac_realistic, wl_realistic)``."""
+    candidate (as in `_solve_waterline_qps`: the candidates only where the QP without the
+    one-maximum rows is feasible but has more than one widest point; where it is infeasible
+    so is every candidate), then about each solution's own half-breadths until a pass moves
+    the station half-breadths by < 1e-9 of the largest, at most `_JOINT_PASSES` passes: at
+    that fixed point the linearised KKT conditions are the exact ones. Returns ``((c_sac,
+    c_wl), ok, sac_realistic, wl_realistic)``, ``ok`` false where no pass settled."""
     n = options.curve_ctrl
     knots = _static(n)[0]
     rows = _rows(knots, _station_xi(options))
     (H, A, b, G, h), (s_sac, s_wl) = _joint_qps(p, b0, options)
-    cs, oks, energies = jax.vmap(lambda g, hh: solve_qp(QP(H, A, b, g, hh)))(G, h)
-    good = oks & jax.vmap(lambda c: _one_widest(c[n:], knots))(cs)
-    best = jnp.argmin(jnp.where(good, energies, jnp.inf))
 
-    def relinearise(_, carry):
-        c, _, _ = carry
+    def solve(g, hh):
+        return solve_qp(QP(H, A, b, g, hh))
+
+    c0, ok0, _ = solve(G[0], h[0])
+    good0 = ok0 & _one_widest(c0[n:], knots)
+
+    def candidates():
+        cs, oks, energies = jax.vmap(solve)(G[1:], h[1:])
+        good = oks & jax.vmap(lambda c: _one_widest(c[n:], knots))(cs)
+        best = jnp.argmin(jnp.where(good, energies, jnp.inf))
+        return best + 1, cs[best], good[best]
+
+    best, c, good = jax.lax.cond(good0 | ~ok0, lambda: (0, c0, good0), candidates)
+
+    def relinearise(carry):
+        i, c, _, _, _ = carry
         b_lin = s_wl * (rows @ c[n:])
         (H, A, b, G, h), _ = _joint_qps(p, b_lin, options)
         c, ok, _ = solve_qp(QP(H, A, b, G[best], h[best]))
-        return c, ok, b_lin
+        b_end = jax.lax.stop_gradient(s_wl * (rows @ c[n:]))
+        moved = jnp.max(jnp.abs(b_end - jax.lax.stop_gradient(b_lin)))
+        return i + 1, c, ok, b_lin, moved <= 1e-9 * jnp.max(jnp.abs(b_end))
 
-    c, ok, b_lin = jax.lax.fori_loop(0, _JOINT_PASSES, relinearise, (cs[best], good[best], b0))
-    b_end = jax.lax.stop_gradient(s_wl * (rows @ c[n:]))
-    settled = jnp.max(jnp.abs(b_end - jax.lax.stop_gradient(b_lin))) <= 1e-9 * jnp.max(jnp.abs(b_end))
-    ok = ok & good[best] & settled
+    def running(carry):
+        return good & (carry[0] < _JOINT_PASSES) & ~carry[4]
+
+    _, c, ok, _, settled = jax.lax.while_loop(running, relinearise, (0, c, good, b0, jnp.asarray(False)))
+    ok = ok & good & settled
     c_sac = _exact_ends(c[:n] * s_sac, p.sac_area_aft, p.sac_area_fore)
     c_wl = _exact_ends(c[n:] * s_wl, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
     return (c_sac, c_wl), ok, ok & _realistic_shape(c[:n], knots, p.x_max / p.lwl), ok & _one_widest(c[n:], knots)
