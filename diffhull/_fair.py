@@ -318,6 +318,12 @@ def _one_widest(c, knots):
     return _realistic_shape(c, knots, widest)
 
 
+def _each(solve, G, h):
+    """``solve`` for each candidate's rows in turn (`jax.lax.map`, not `jax.vmap`: each QP
+    then takes only its own branches, at the same cost here as a vectorised batch)."""
+    return jax.lax.map(lambda gh: solve(*gh), (G, h))
+
+
 def _best_waterline(cs, oks, energies, knots):
     """The fairest ship-shaped waterline of a batch of QP solutions: the lowest-energy one
     that is verified optimal and has one widest point (`_one_widest`). Returns ``(c, ok,
@@ -330,22 +336,23 @@ def _best_waterline(cs, oks, energies, knots):
 
 def _solve_waterline_qps(p, lo, hi, options):
     """`_best_waterline` of the `_waterline_qps` for bounds ``lo``, ``hi``: the QP without the
-    one-maximum rows first, the candidate widest points only where it is feasible but has
-    more than one widest point (each candidate adds rows to it, so where it is infeasible
-    so are they). Returns ``((c, ok, realistic), scale)``, ``c`` scaled."""
+    one-maximum rows first, the candidate widest points only where it has more than one
+    widest point or fails without proving its rows infeasible (each candidate adds rows to
+    it, so where they are infeasible so is every candidate). Returns ``((c, ok,
+    realistic), scale)``, ``c`` scaled."""
     (H, A, b, G, h), scale = _waterline_qps(p, lo, hi, options)
     knots = _static(options.curve_ctrl)[0]
 
     def solve(g, hh):
         return solve_qp(QP(H, A, b, g, hh))
 
-    c0, ok0, _ = solve(G[0], h[0])
+    c0, ok0, _, infeasible = solve(G[0], h[0])
     good0 = ok0 & _one_widest(c0, knots)
 
     def candidates():
-        return _best_waterline(*jax.vmap(solve)(G[1:], h[1:]), knots)
+        return _best_waterline(*_each(solve, G[1:], h[1:])[:3], knots)
 
-    return jax.lax.cond(good0 | ~ok0, lambda: (c0, ok0, good0), candidates), scale
+    return jax.lax.cond(good0 | infeasible, lambda: (c0, ok0, good0), candidates), scale
 
 
 def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
@@ -376,7 +383,7 @@ def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
     H = jnp.asarray(gram / np.max(np.abs(gram)))
     G = _shape_rows(knots, tau, _SAC_SIDE)
     h = jnp.zeros(G.shape[0])
-    c, ok, _ = solve_qp(QP(H, A, b, *unit_rows(G, h)))
+    c, ok, *_ = solve_qp(QP(H, A, b, *unit_rows(G, h)))
     realistic = ok & _realistic_shape(c, knots, tau)
     return _exact_ends(c * scale, p.sac_area_aft, p.sac_area_fore), ok, realistic
 
@@ -442,12 +449,12 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     """The fairest SAC and waterline together (`_joint_qps`), for designs where the waterline
     fitted to the SAC alone cannot keep every station buildable. The station condition is
     linearised about the half-breadths ``b0`` to choose the waterline's widest-point
-    candidate (as in `_solve_waterline_qps`: the candidates only where the QP without the
-    one-maximum rows is feasible but has more than one widest point; where it is infeasible
-    so is every candidate), then about each solution's own half-breadths until a pass moves
-    the station half-breadths by < 1e-9 of the largest, at most `_JOINT_PASSES` passes: at
-    that fixed point the linearised KKT conditions are the exact ones. Returns ``((c_sac,
-    c_wl), ok, sac_realistic, wl_realistic)``, ``ok`` false where no pass settled."""
+    candidate (the candidates only where the QP without the one-maximum rows needs them, as
+    in `_solve_waterline_qps`), then about each solution's own half-breadths until a pass
+    moves the station half-breadths by < 1e-9 of the largest, at most `_JOINT_PASSES`
+    passes: at that fixed point the linearised KKT conditions are the exact ones. Returns
+    ``((c_sac, c_wl), ok, sac_realistic, wl_realistic)``, ``ok`` false where no pass
+    settled."""
     n = options.curve_ctrl
     knots = _static(n)[0]
     rows = _rows(knots, _station_xi(options))
@@ -456,22 +463,22 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     def solve(g, hh):
         return solve_qp(QP(H, A, b, g, hh))
 
-    c0, ok0, _ = solve(G[0], h[0])
+    c0, ok0, _, infeasible = solve(G[0], h[0])
     good0 = ok0 & _one_widest(c0[n:], knots)
 
     def candidates():
-        cs, oks, energies = jax.vmap(solve)(G[1:], h[1:])
+        cs, oks, energies, _ = _each(solve, G[1:], h[1:])
         good = oks & jax.vmap(lambda c: _one_widest(c[n:], knots))(cs)
         best = jnp.argmin(jnp.where(good, energies, jnp.inf))
         return best + 1, cs[best], good[best]
 
-    best, c, good = jax.lax.cond(good0 | ~ok0, lambda: (0, c0, good0), candidates)
+    best, c, good = jax.lax.cond(good0 | infeasible, lambda: (0, c0, good0), candidates)
 
     def relinearise(carry):
         i, c, _, _, _ = carry
         b_lin = s_wl * (rows @ c[n:])
         (H, A, b, G, h), _ = _joint_qps(p, b_lin, options)
-        c, ok, _ = solve_qp(QP(H, A, b, G[best], h[best]))
+        c, ok, *_ = solve_qp(QP(H, A, b, G[best], h[best]))
         b_end = jax.lax.stop_gradient(s_wl * (rows @ c[n:]))
         moved = jnp.max(jnp.abs(b_end - jax.lax.stop_gradient(b_lin)))
         return i + 1, c, ok, b_lin, moved <= 1e-9 * jnp.max(jnp.abs(b_end))

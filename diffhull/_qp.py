@@ -15,6 +15,7 @@ from jaxtyping import Array, Bool, Float
 
 TOL = 1e-9  # feasibility and dual sign of the polished solution, relative
 IP_STEPS = 40  # interior-point steps
+DROPS = 8  # rows with negative multipliers dropped from the active set
 
 
 class QP:
@@ -267,23 +268,59 @@ def reduce_to_null_space(H, A, b, G, h):
     return qa[:, :ne], (Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz)), fixed, (c0, Z)
 
 
-def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""]]:
+def _most_negative(keep, lam):
+    """The kept row with the most negative multiplier, and whether it is below ``-TOL``
+    (relative to the largest)."""
+    lam_kept = jnp.where(keep, lam, jnp.inf)
+    worst = jnp.argmin(lam_kept)
+    return worst, lam_kept[worst] < -TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam)))
+
+
+def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""], Bool[Array, ""]]:
     """Solve ``qp``: `_interior_point` in the null space of the equalities (on
     gradient-stopped data) finds the active set; the KKT system of the equalities and the
-    active inequalities is then solved exactly, and differentiably. Returns the solution,
-    whether it is verified optimal (feasible to `TOL`; its multipliers ≥ 0, or, where the
-    active rows are degenerate and the kept ones' multipliers are not all ≥ 0, the
-    converged interior point's multipliers certify the same point), and ½cᵀHc."""
+    active inequalities is then solved exactly, and differentiably. Where that is not
+    verified optimal although the interior point converged, and a kept row's multiplier is
+    negative (a row taken as active that is not), the row with the most negative
+    multiplier is dropped and the system solved again, until none is negative or `DROPS`
+    are dropped (primal active-set steps); that solution is taken where it is verified
+    optimal. Returns the solution, whether it is verified optimal (feasible to `TOL`; its
+    multipliers ≥ 0, or, where the active rows are degenerate and the kept ones'
+    multipliers are not all ≥ 0, the converged interior point's multipliers certify the
+    same point), ½cᵀHc, and whether the interior point's multipliers prove the constraints
+    infeasible (`_infeasible`; then so is every QP with these rows and more)."""
     H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
     basis_eq, reduced, fixed, (c0, Z) = reduce_to_null_space(H, A, b, G, h)
     s, z, _, u, converged = _interior_point(*reduced)
+    infeasible = _infeasible(reduced[2], reduced[3], z)
     z = jnp.where(fixed, 0.0, z)
     keep = _independent(basis_eq, G, z > s)
+    c_ip = c0 + Z @ u
+
+    def verdict(c, lam, keep):
+        c, lam = jax.lax.stop_gradient(c), jax.lax.stop_gradient(lam)
+        scale = jnp.maximum(1.0, jnp.max(jnp.abs(c)))
+        feasible = jnp.all(G @ c <= h + TOL * scale) & jnp.all(jnp.isfinite(c))
+        certified = converged & (jnp.max(jnp.abs(c - c_ip)) <= 1e-6 * scale)
+        return feasible & (~_most_negative(keep, lam)[1] | certified)
+
     c, lam = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
-    c_s, lam_s = jax.lax.stop_gradient(c), jax.lax.stop_gradient(lam)
-    scale = jnp.maximum(1.0, jnp.max(jnp.abs(c_s)))
-    feasible = jnp.all(G @ c_s <= h + TOL * scale) & jnp.all(jnp.isfinite(c_s))
-    dual = jnp.all(jnp.where(keep, lam_s, 0.0) >= -TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam_s))))
-    certified = converged & (jnp.max(jnp.abs(c_s - (c0 + Z @ u))) <= 1e-6 * scale)
-    ok = feasible & (dual | certified)
-    return c, ok, 0.5 * c @ (qp.H @ c)
+    ok = verdict(c, lam, keep)
+
+    def dropped():
+        def body(carry):
+            i, keep, lam = carry
+            keep = keep.at[_most_negative(keep, lam)[0]].set(False)
+            return i + 1, keep, _kkt(H, A, b, G, h, keep)[1]
+
+        def running(carry):
+            return (carry[0] < DROPS) & _most_negative(carry[1], carry[2])[1]
+
+        keep_ = jax.lax.while_loop(running, body, (0, keep, jax.lax.stop_gradient(lam)))[1]
+        c_, lam_ = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep_)
+        ok_ = verdict(c_, lam_, keep_)
+        return jnp.where(ok_, c_, c), ok_
+
+    retry = ~ok & converged & _most_negative(keep, jax.lax.stop_gradient(lam))[1]
+    c, ok = jax.lax.cond(retry, dropped, lambda: (c, ok))
+    return c, ok, 0.5 * c @ (qp.H @ c), ~ok & infeasible

@@ -13,8 +13,9 @@ from scipy.interpolate import BSpline
 from scipy.optimize import LinearConstraint, minimize, nnls
 
 import diffhull as dh
+from benchmarks.feasibility import sample
 from benchmarks.reference import fair_sequential
-from diffhull import _qp
+from diffhull import _fair, _qp
 from diffhull._design import solve_curves
 from diffhull._sac import solve_sac
 
@@ -129,7 +130,7 @@ def _scipy_qp(H, A, b, G, h, start):
 
 @jax.jit
 def _qp_solve(H, A, b, G, h):
-    c, ok, _ = _qp.solve_qp(_qp.QP(H, A, b, G, h))
+    c, ok, *_ = _qp.solve_qp(_qp.QP(H, A, b, G, h))
     return c, ok
 
 
@@ -173,6 +174,44 @@ def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
     gb, gh = _qp_grad(H, A, b, G, h, w)
     assert float(gb @ db + gh @ dh_) == pytest.approx(float(w @ jvp), rel=1e-10)
 
+
+
+def test_qp_drops_a_row_taken_as_active_that_is_not(monkeypatch):
+    """A SAC QP (32 control points, the 75th ±10 % patrol-boat draw of
+    ``benchmarks/feasibility.py``) whose converged interior point takes a row as active
+    that is not: the KKT solution of that set has a negative multiplier and is rejected
+    (``DROPS = 0``); dropping it gives the optimum, by its optimality conditions and
+    against SciPy's fairness energy."""
+    rng = np.random.default_rng(0)
+    p = [sample(dh.presets.patrol_boat(), rng, 0.1) for _ in range(75)][-1]
+    options = dh.DesignOptions(curves="fair", sections="flat", curve_ctrl=32)
+    knots, *_, gram = _fair._static(options.curve_ctrl)
+    A, b = _fair.unit_rows(*_fair._sac_equalities(p, options)[:2])
+    G, h = _fair.unit_rows(_fair._shape_rows(knots, p.x_max / p.lwl, _fair._SAC_SIDE), jnp.zeros(209))
+    H, A, b, G, h = (np.asarray(m) for m in (gram / np.max(np.abs(gram)), A, b, G, h))
+
+    def solve():
+        return jax.jit(lambda *m: _qp.solve_qp(_qp.QP(*m))[:2])(H, A, b, G, h)
+
+    c, ok = solve()
+    assert bool(ok)
+    c = np.asarray(c)
+    np.testing.assert_allclose(A @ c, b, atol=1e-12)
+    assert np.all(G @ c <= h + 1e-12)
+    act = G @ c > h - 1e-9
+    _, res = nnls(np.concatenate([A.T, -A.T, G[act].T], axis=1), -H @ c)
+    assert res < 1e-10 * np.linalg.norm(H @ c)
+    monkeypatch.setattr(_qp, "DROPS", 0)
+    c_kept, ok = solve()
+    assert not bool(ok)
+    # SciPy's SLSQP from the rejected point reaches the same fairness energy (trust-constr is
+    # not accurate on this degenerate QP: a plateau of equal ordinates)
+    r = minimize(lambda x: 0.5 * x @ H @ x, np.asarray(c_kept), jac=lambda x: H @ x, method="SLSQP",
+                 constraints=[{"type": "eq", "fun": lambda x: A @ x - b, "jac": lambda x: A},
+                              {"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G}],
+                 options={"ftol": 1e-16, "maxiter": 1000})
+    assert np.max(np.abs(A @ r.x - b)) < 1e-9 and np.all(G @ r.x <= h + 1e-9)
+    assert 0.5 * c @ H @ c == pytest.approx(r.fun, rel=1e-9)
 
 SCALARS = ("displacement", "lcb", "x_max", "sac_angle_aft", "sac_angle_fore", "lwl", "awp", "lcf",
            "wl_angle_aft", "wl_angle_fore", "draught")

@@ -65,19 +65,19 @@ def _reduced_interior_point(H, A, b, G, h):
 
 def test_interior_point_stops_on_a_farkas_certificate():
     """An infeasible QP stops well before `IP_STEPS` with a certificate (z ≥ 0, Gᵀz ≈ 0,
-    hᵀz < 0 in the null space of the equalities) and is reported not optimal; a feasible one
-    still converges to the closed form."""
+    hᵀz < 0 in the null space of the equalities) and is reported not optimal and proven
+    infeasible; a feasible one still converges to the closed form."""
     def run(lo):
         H, A, b, G, h = _boxed_qp(lo)
         steps, certified = _reduced_interior_point(H, A, b, G, h)
-        c, ok, _ = _qp.solve_qp(_qp.QP(H, A, b, G, h))
-        return steps, certified, c, ok
+        c, ok, _, infeasible = _qp.solve_qp(_qp.QP(H, A, b, G, h))
+        return steps, certified, c, ok, infeasible
 
-    steps, certified, _, ok = jax.jit(run)(3.0)
-    assert bool(certified) and not bool(ok)
+    steps, certified, _, ok, infeasible = jax.jit(run)(3.0)
+    assert bool(certified) and not bool(ok) and bool(infeasible)
     assert int(steps) < _qp.IP_STEPS // 2
-    steps, certified, c, ok = jax.jit(run)(0.8)  # c0 ≥ 0.8 active: c = (0.8, 0.2)
-    assert bool(ok) and not bool(certified)
+    steps, certified, c, ok, infeasible = jax.jit(run)(0.8)  # c0 ≥ 0.8 active: c = (0.8, 0.2)
+    assert bool(ok) and not bool(certified) and not bool(infeasible)
     np.testing.assert_allclose(np.asarray(c), [0.8, 0.2], atol=1e-12)
     # a certificate needs hᵀz < 0 by a margin: no z ≥ 0 certifies a feasible system
     rng = np.random.default_rng(5)
@@ -136,7 +136,7 @@ def test_interior_point_stops_at_a_non_finite_step():
     G = jnp.array([[1.0, -1, 0, 0], [0, 1, -1, 0], [0, 0, 1, -1], [-1.0, 1, 0, 0]])
     h = jnp.zeros(4)
     steps = jax.jit(_reduced_interior_point)(H, A, b, G, h)[0]
-    c, ok, _ = jax.jit(lambda *a: _qp.solve_qp(_qp.QP(*a)))(H, A, b, G, h)
+    c, ok, *_ = jax.jit(lambda *a: _qp.solve_qp(_qp.QP(*a)))(H, A, b, G, h)
     assert int(steps) <= 20 < _qp.IP_STEPS
     assert bool(ok)
     np.testing.assert_allclose(np.asarray(c), 0.25, atol=1e-12)
