@@ -71,7 +71,7 @@ def buildable(p, n: int, q_min: float, q_max: float, n_stations: int = 21, one_w
     tn = p.draught - prof("centreline", xi)
     yd = prof("deckline_halfbreadth", xi)
     tp = np.linspace(0, 1, fair.SAMPLES + 1)
-    shape = fair._shape_rows(knots, tau, fair.SAC_SIDE)
+    shape = fair._shape_rows(knots, tau, fair.sides(n)[1])
     G = [np.hstack([shape, zero((shape.shape[0], n))]),
          np.hstack([zero((tp.size, n)), -fair._basis(knots, tp)]),
          np.hstack([zero((xi.size, n)), s_wl * R])]

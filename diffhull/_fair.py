@@ -49,11 +49,10 @@ from ._stations import (
 
 FAIR_DEGREE = 3
 _SAMPLES = 48  # inequality samples along the whole length (positivity, deck)
-_SIDE = 40  # monotonicity samples on each side of the waterline's widest point
+_SIDE = 40  # least monotonicity samples on each side of the waterline's widest point
 _SAC_SIDE = 80  # and of the SAC's maximum (its joint solutions can have a shoulder)
 _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL of the waterline
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
-_CHECK_T = np.linspace(0.0, 1.0, 8 * _SIDE + 1)  # the ship-shape test's grid, finer than the rows'
 _LEG = (0.35, 0.15)  # least legs of a station's above-water Bézier from C1 and from C2 / chord C1C2
 _JOINT_PASSES = 12  # most relinearisations of the joint SAC and waterline's station condition
 
@@ -140,25 +139,40 @@ def _waterline_equalities(p: HullParameters, options: DesignOptions):
     return A, b, scale
 
 
+def sides(n_ctrl: int) -> tuple[int, int]:
+    """Slope samples on each side of the waterline's widest point and of the SAC's maximum:
+    `_SIDE` and `_SAC_SIDE`, or 3 and 6 per knot span where that is more (with more control
+    points a curve can rise between fewer samples)."""
+    spans = n_ctrl - FAIR_DEGREE
+    return max(_SIDE, 3 * spans), max(_SAC_SIDE, 6 * spans)
+
+
+def _check_t(n_ctrl: int) -> np.ndarray:
+    """The ship-shape test's grid, 8·side + 1 points (`sides`): four per slope sample of the
+    waterline's rows, two or more per sample of the SAC's."""
+    return np.linspace(0.0, 1.0, 8 * sides(n_ctrl)[0] + 1)
+
+
 def _station_xi(options: DesignOptions) -> np.ndarray:
     return np.linspace(0.0, 1.0, options.n_stations)[1:-1]
 
 
 def _realistic_shape(c, knots, t_split):
-    """Ship-shape test of an explicit curve on a grid finer than the constraints' samples:
-    y ≥ 0, y' ≥ 0 before ``t_split`` and ≤ 0 after, each to 10⁻³ of the largest |y| or |y'|
-    (between samples the sampled constraints can be missed by that much)."""
-    t = _CHECK_T
+    """Ship-shape test of an explicit curve on a grid finer than the constraints' samples
+    (`_check_t`): y ≥ 0, y' ≥ 0 before ``t_split`` and ≤ 0 after, each to 10⁻³ of the
+    largest |y| or |y'| (between samples the sampled constraints can be missed by that
+    much)."""
+    t = _check_t(len(knots) - FAIR_DEGREE - 1)
     y = _rows(knots, t) @ c
     d = _rows(knots, t, 1) @ c
     ty = 1e-3 * jnp.max(jnp.abs(y))
     td = 1e-3 * jnp.max(jnp.abs(d))
-    near = jnp.abs(t - t_split) <= 1.0 / (8 * _SIDE)
+    near = jnp.abs(t - t_split) <= t[1]
     ok_d = jnp.where(t < t_split, d >= -td, d <= td) | near
     return jnp.all(y >= -ty) & jnp.all(ok_d)
 
 
-def _shape_rows(knots, t_split, side: int = _SIDE):
+def _shape_rows(knots, t_split, side: int):
     """Inequality rows ``G ĉ ≤ 0`` for y ≥ 0 and one maximum at ``t_split`` (``side``
     samples of the slope on each side)."""
     tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
@@ -298,23 +312,26 @@ def _waterline_qps(p: HullParameters, lo, hi, options: DesignOptions):
     base_G = jnp.concatenate([-_rows(knots, tp), -rows_st, rows_st * finite_hi[:, None]])
     base_h = jnp.concatenate([jnp.zeros(tp.shape), -lo / scale, jnp.where(finite_hi, hi, 0.0) / scale])
     G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(_widest_rows(knots, n))
-    h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
+    h = jnp.concatenate([base_h, jnp.zeros(2 * sides(n)[0])])
     G, h = jax.vmap(lambda g: unit_rows(g, h))(G)
     return (H, A, b, G, h), scale
 
 
 def _widest_rows(knots, n: int):
     """The waterline's one-maximum rows for each candidate of `_WIDEST`, after a block of
-    zero rows (no such condition), stacked: shape (1 + len(_WIDEST), 2·_SIDE, n)."""
-    return jnp.stack([jnp.zeros((2 * _SIDE, n))]
-                     + [_shape_rows(knots, np.float64(ts))[_SAMPLES + 1 :] for ts in _WIDEST])
+    zero rows (no such condition), stacked: shape (1 + len(_WIDEST), 2·side, n), ``side``
+    from `sides`."""
+    side = sides(n)[0]
+    return jnp.stack([jnp.zeros((2 * side, n))]
+                     + [_shape_rows(knots, np.float64(ts), side)[_SAMPLES + 1 :] for ts in _WIDEST])
 
 
 def _one_widest(c, knots):
     """`_realistic_shape` about the curve's own widest point: its largest ordinate on the
     test's grid (a candidate's widest point may lie a little off its split, between the
     sampled rows)."""
-    widest = jnp.asarray(_CHECK_T)[jnp.argmax(_rows(knots, _CHECK_T) @ jax.lax.stop_gradient(c))]
+    t = _check_t(len(knots) - FAIR_DEGREE - 1)
+    widest = jnp.asarray(t)[jnp.argmax(_rows(knots, t) @ jax.lax.stop_gradient(c))]
     return _realistic_shape(c, knots, widest)
 
 
@@ -381,7 +398,7 @@ def fair_sac_ordinates(p: HullParameters, options: DesignOptions):
     A, b = unit_rows(A, b)
     tau = p.x_max / p.lwl
     H = jnp.asarray(gram / np.max(np.abs(gram)))
-    G = _shape_rows(knots, tau, _SAC_SIDE)
+    G = _shape_rows(knots, tau, sides(options.curve_ctrl)[1])
     h = jnp.zeros(G.shape[0])
     c, ok, *_ = solve_qp(QP(H, A, b, *unit_rows(G, h)))
     realistic = ok & _realistic_shape(c, knots, tau)
@@ -428,7 +445,7 @@ def _joint_qps(p: HullParameters, b0, options: DesignOptions):
     H = jnp.asarray(np.block([[Hn, np.zeros_like(Hn)], [np.zeros_like(Hn), Hn]]))
     A = jnp.block([[a_s, jnp.zeros_like(a_s)], [jnp.zeros_like(a_w), a_w]])
     b = jnp.concatenate([b_s, b_w])
-    g_sac = _shape_rows(knots, p.x_max / p.lwl, _SAC_SIDE)
+    g_sac = _shape_rows(knots, p.x_max / p.lwl, sides(n)[1])
     g_st, h_st = _joint_station_rows(p, b0, options, s_sac, s_wl)
     tp = np.linspace(0.0, 1.0, _SAMPLES + 1)
     base_G = jnp.concatenate([
@@ -440,7 +457,7 @@ def _joint_qps(p: HullParameters, b0, options: DesignOptions):
     split_rows = _widest_rows(knots, n)
     split_rows = jnp.concatenate([jnp.zeros_like(split_rows), split_rows], axis=2)
     G = jax.vmap(lambda rows: jnp.concatenate([base_G, rows]))(split_rows)
-    h = jnp.concatenate([base_h, jnp.zeros(2 * _SIDE)])
+    h = jnp.concatenate([base_h, jnp.zeros(2 * sides(n)[0])])
     G, h = jax.vmap(lambda g: unit_rows(g, h))(G)
     return (H, A, b, G, h), (s_sac, s_wl)
 
@@ -538,7 +555,7 @@ def explain_sac(p: HullParameters, options: DesignOptions) -> str:
     A, b, scale = (np.asarray(v) for v in _sac_equalities(p, options, _numpy_rows))
     scale = float(scale)
     tau = float(p.x_max) / L
-    G = np.asarray(_shape_rows(knots, np.float64(tau), _SAC_SIDE))
+    G = np.asarray(_shape_rows(knots, np.float64(tau), sides(options.curve_ctrl)[1]))
     h = np.zeros(G.shape[0])
     keep = [i for i in range(A.shape[0]) if i != 5]  # all but the moment
     rng = _lp_range(A[keep], b[keep], G, h, np.asarray(mom))

@@ -283,8 +283,8 @@ def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, 
     verified optimal although the interior point converged, and a kept row's multiplier is
     negative (a row taken as active that is not), the row with the most negative
     multiplier is dropped and the system solved again, until none is negative or `DROPS`
-    are dropped (primal active-set steps); that solution is taken where it is verified
-    optimal. Returns the solution, whether it is verified optimal (feasible to `TOL`; its
+    rows are dropped (primal active-set steps without a ratio test); that set is taken
+    where its solution is verified. Returns the solution, whether it is verified optimal (feasible to `TOL`; its
     multipliers ≥ 0, or, where the active rows are degenerate and the kept ones'
     multipliers are not all ≥ 0, the converged interior point's multipliers certify the
     same point), ½cᵀHc, and whether the interior point's multipliers prove the constraints
@@ -297,30 +297,17 @@ def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, 
     keep = _independent(basis_eq, G, z > s)
     c_ip = c0 + Z @ u
 
-    def verdict(c, lam, keep):
-        c, lam = jax.lax.stop_gradient(c), jax.lax.stop_gradient(lam)
+    def settle(carry):
+        i, keep, _, _ = carry
+        c, lam = _kkt(H, A, b, G, h, keep)
         scale = jnp.maximum(1.0, jnp.max(jnp.abs(c)))
         feasible = jnp.all(G @ c <= h + TOL * scale) & jnp.all(jnp.isfinite(c))
         certified = converged & (jnp.max(jnp.abs(c - c_ip)) <= 1e-6 * scale)
-        return feasible & (~_most_negative(keep, lam)[1] | certified)
+        worst, negative = _most_negative(keep, lam)
+        ok = feasible & (~negative | certified)
+        drop = jnp.where(i == 0, ~ok & converged, True) & negative & (i < DROPS)
+        return i + 1, keep.at[worst].set(keep[worst] & ~drop), ok, drop
 
-    c, lam = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)
-    ok = verdict(c, lam, keep)
-
-    def dropped():
-        def body(carry):
-            i, keep, lam = carry
-            keep = keep.at[_most_negative(keep, lam)[0]].set(False)
-            return i + 1, keep, _kkt(H, A, b, G, h, keep)[1]
-
-        def running(carry):
-            return (carry[0] < DROPS) & _most_negative(carry[1], carry[2])[1]
-
-        keep_ = jax.lax.while_loop(running, body, (0, keep, jax.lax.stop_gradient(lam)))[1]
-        c_, lam_ = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep_)
-        ok_ = verdict(c_, lam_, keep_)
-        return jnp.where(ok_, c_, c), ok_
-
-    retry = ~ok & converged & _most_negative(keep, jax.lax.stop_gradient(lam))[1]
-    c, ok = jax.lax.cond(retry, dropped, lambda: (c, ok))
+    _, last, ok, _ = jax.lax.while_loop(lambda carry: carry[3], settle, (0, keep, False, True))
+    c = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, jnp.where(ok, last, keep))[0]
     return c, ok, 0.5 * c @ (qp.H @ c), ~ok & infeasible

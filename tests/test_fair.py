@@ -177,8 +177,8 @@ def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
 
 
 def test_qp_drops_a_row_taken_as_active_that_is_not(monkeypatch):
-    """A SAC QP (32 control points, the 75th ±10 % patrol-boat draw of
-    ``benchmarks/feasibility.py``) whose converged interior point takes a row as active
+    """A SAC QP (32 control points and 80 slope samples a side, the 75th ±10 % patrol-boat
+    draw of ``benchmarks/feasibility.py``) whose converged interior point takes a row as active
     that is not: the KKT solution of that set has a negative multiplier and is rejected
     (``DROPS = 0``); dropping it gives the optimum, by its optimality conditions and
     against SciPy's fairness energy."""
@@ -187,7 +187,8 @@ def test_qp_drops_a_row_taken_as_active_that_is_not(monkeypatch):
     options = dh.DesignOptions(curves="fair", sections="flat", curve_ctrl=32)
     knots, *_, gram = _fair._static(options.curve_ctrl)
     A, b = _fair.unit_rows(*_fair._sac_equalities(p, options)[:2])
-    G, h = _fair.unit_rows(_fair._shape_rows(knots, p.x_max / p.lwl, _fair._SAC_SIDE), jnp.zeros(209))
+    G = _fair._shape_rows(knots, p.x_max / p.lwl, 80)  # 80 a side: the fair SAC takes 174 at 32 control points
+    G, h = _fair.unit_rows(G, jnp.zeros(G.shape[0]))
     H, A, b, G, h = (np.asarray(m) for m in (gram / np.max(np.abs(gram)), A, b, G, h))
 
     def solve():

@@ -21,7 +21,7 @@ from scipy.interpolate import BSpline
 from . import sections as _sections
 from .bspline import clamped_uniform_knots
 
-SAMPLES, SIDE, SAC_SIDE = 48, 40, 80  # samples: along x; slope each side of the WL's / SAC's maximum
+SAMPLES, SIDE, SAC_SIDE = 48, 40, 80  # samples: along x; least slope samples each side of the WL's / SAC's maximum
 WIDEST = np.linspace(0.15, 0.85, 15)
 HEAD_MARGIN = 0.02
 LEG = (0.35, 0.15)  # the above-water Bézier's legs from C1 and C2, fractions of the chord
@@ -107,7 +107,13 @@ def _unit(rows, rhs):
     return rows / s[:, None], rhs / s
 
 
-def _shape_rows(knots, t_split, side=SIDE):
+def sides(n):
+    """Slope samples each side of the WL's and the SAC's maximum: 3 and 6 per knot span, at
+    least SIDE and SAC_SIDE."""
+    return max(SIDE, 3 * (n - 3)), max(SAC_SIDE, 6 * (n - 3))
+
+
+def _shape_rows(knots, t_split, side):
     tp = np.linspace(0, 1, SAMPLES + 1)
     frac = np.linspace(0, 1, side + 2)[1:-1]
     return np.concatenate([-_basis(knots, tp), -_basis(knots, t_split * frac, 1),
@@ -149,7 +155,7 @@ def fair_sac(p, n) -> np.ndarray:
     L = p.lwl
     A, b, scale = sac_equalities(p, n)
     tau = p.x_max / L
-    G = _shape_rows(knots, tau, SAC_SIDE)
+    G = _shape_rows(knots, tau, sides(n)[1])
     c, ok = _qp(gram, *_unit(A, b), *_unit(G, np.zeros(G.shape[0])))
     c = c * scale
     c[0], c[-1] = p.sac_area_aft, p.sac_area_fore
@@ -230,11 +236,16 @@ def breadth_bounds(p, area, xi, q_range, profile, meet=True, sections="eq17"):
     return np.array(lo), np.array(hi), np.array(ok)
 
 
+def _grid(n):
+    """The ship-shape test's grid: 8 points per WL slope sample."""
+    return np.linspace(0, 1, 8 * sides(n)[0] + 1)
+
+
 def _one_maximum(c, knots, t_split):
-    t = np.linspace(0, 1, 8 * SIDE + 1)
+    t = _grid(len(knots) - 4)
     y, d = _basis(knots, t) @ c, _basis(knots, t, 1) @ c
     ty, td = 1e-3 * np.max(np.abs(y)), 1e-3 * np.max(np.abs(d))
-    near = np.abs(t - t_split) <= 1 / (8 * SIDE)
+    near = np.abs(t - t_split) <= t[1]
     ok_d = np.where(t < t_split, d >= -td, d <= td) | near
     return bool(np.all(y >= -ty) and np.all(ok_d))
 
@@ -265,13 +276,14 @@ def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b,
     G0 = np.concatenate([-_basis(knots, tp), -rows, rows[fin]])
     h0 = np.concatenate([np.zeros(tp.size), -lo / scale, hi[fin] / scale])
     G0, h0 = _unit(G0, h0)
-    tt = np.linspace(0, 1, 8 * SIDE + 1)
+    tt = _grid(len(knots) - 4)
     best = None
     for ts in [None, *WIDEST]:
         G, h = G0, h0
         if ts is not None:
-            G = np.concatenate([G0, _unit(_shape_rows(knots, ts)[SAMPLES + 1:], np.zeros(2 * SIDE))[0]])
-            h = np.concatenate([h0, np.zeros(2 * SIDE)])
+            side = sides(len(knots) - 4)[0]
+            G = np.concatenate([G0, _unit(_shape_rows(knots, ts, side)[SAMPLES + 1:], np.zeros(2 * side))[0]])
+            h = np.concatenate([h0, np.zeros(2 * side)])
         ci, oki = _qp(gram, A, b, G, h)
         # one widest point about the candidate's own largest ordinate
         if oki and _one_maximum(ci, knots, tt[np.argmax(_basis(knots, tt) @ ci)]):
@@ -307,7 +319,7 @@ def fair_joint(p, n, n_stations, q_range, profile, sections="eq17"):
     k = np.tan(np.radians(profile("deadrise_angle", xi)))
     tn = p.draught - profile("centreline", xi)
     tp = np.linspace(0, 1, SAMPLES + 1)
-    g_sac = _shape_rows(knots, tau, SAC_SIDE)
+    g_sac = _shape_rows(knots, tau, sides(n)[1])
     lin_G = np.block([[g_sac, zero(g_sac)], [np.zeros((tp.size, n)), -_basis(knots, tp)],
                       [np.zeros((xi.size, n)), k[:, None] * s_wl * R], [np.zeros((xi.size, n)), s_wl * R]])
     lin_h = np.concatenate([np.zeros(g_sac.shape[0] + tp.size), (1 - HEAD_MARGIN) * tn,
@@ -341,12 +353,13 @@ def fair_joint(p, n, n_stations, q_range, profile, sections="eq17"):
             b0 = b1
         return z, ok and np.max(exact(z)) <= 1e-9
 
-    tt_grid = np.linspace(0, 1, 8 * SIDE + 1)
+    tt_grid = _grid(n)
     split_free = np.zeros((0, 2 * n))
     best = None
     for ts in [None, *WIDEST]:
         extra = split_free if ts is None else np.hstack(
-            [np.zeros((2 * SIDE, n)), _unit(_shape_rows(knots, ts)[SAMPLES + 1:], np.zeros(2 * SIDE))[0]])
+            [np.zeros((2 * sides(n)[0], n)),
+             _unit(_shape_rows(knots, ts, sides(n)[0])[SAMPLES + 1:], np.zeros(2 * sides(n)[0]))[0]])
         G, h = _unit(np.vstack([lin_G, extra]), np.concatenate([lin_h, np.zeros(extra.shape[0])]))
         z, ok = solve(G, h)
         cw = z[n:]
