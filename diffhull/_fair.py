@@ -335,41 +335,36 @@ def _one_widest(c, knots):
     return _realistic_shape(c, knots, widest)
 
 
-def _each(solve, G, h):
-    """``solve`` for each candidate's rows in turn (`jax.lax.map`, not `jax.vmap`: each QP
-    then takes only its own branches, at the same cost here as a vectorised batch)."""
-    return jax.lax.map(lambda gh: solve(*gh), (G, h))
+def _fairest_candidate(solve, G, h, one_widest):
+    """The QP without the one-maximum rows (``G[0]``, ``h[0]``) where its solution has one
+    widest point (``one_widest``) or its rows are proven infeasible (each candidate adds
+    rows to them, so then so is every candidate); else the lowest-energy verified
+    candidate of ``G[1:]`` with one widest point, the candidates solved in turn
+    (`jax.lax.map`, not `jax.vmap`: each QP then takes only its own branches). Returns
+    ``(index, c, ok, good)``, ``good`` verified with one widest point."""
+    c0, ok0, _, infeasible = solve(G[0], h[0])
+    good0 = ok0 & one_widest(c0)
 
+    def candidates():
+        cs, oks, energies, _ = jax.lax.map(lambda gh: solve(*gh), (G[1:], h[1:]))
+        good = oks & jax.vmap(one_widest)(cs)
+        best = jnp.argmin(jnp.where(good, energies, jnp.inf))
+        return best + 1, cs[best], oks[best], good[best]
 
-def _best_waterline(cs, oks, energies, knots):
-    """The fairest ship-shaped waterline of a batch of QP solutions: the lowest-energy one
-    that is verified optimal and has one widest point (`_one_widest`). Returns ``(c, ok,
-    realistic)``, ``c`` scaled."""
-    shaped = jax.vmap(lambda c: _one_widest(c, knots))(cs)
-    good = oks & shaped
-    best = jnp.argmin(jnp.where(good, energies, jnp.inf))
-    return cs[best], oks[best], good[best]
+    return jax.lax.cond(good0 | infeasible, lambda: (0, c0, ok0, good0), candidates)
 
 
 def _solve_waterline_qps(p, lo, hi, options):
-    """`_best_waterline` of the `_waterline_qps` for bounds ``lo``, ``hi``: the QP without the
-    one-maximum rows first, the candidate widest points only where it has more than one
-    widest point or fails without proving its rows infeasible (each candidate adds rows to
-    it, so where they are infeasible so is every candidate). Returns ``((c, ok,
-    realistic), scale)``, ``c`` scaled."""
+    """`_fairest_candidate` of the `_waterline_qps` for bounds ``lo``, ``hi``. Returns
+    ``((c, ok, realistic), scale)``, ``c`` scaled."""
     (H, A, b, G, h), scale = _waterline_qps(p, lo, hi, options)
     knots = _static(options.curve_ctrl)[0]
 
     def solve(g, hh):
         return solve_qp(QP(H, A, b, g, hh))
 
-    c0, ok0, _, infeasible = solve(G[0], h[0])
-    good0 = ok0 & _one_widest(c0, knots)
-
-    def candidates():
-        return _best_waterline(*_each(solve, G[1:], h[1:])[:3], knots)
-
-    return jax.lax.cond(good0 | infeasible, lambda: (c0, ok0, good0), candidates), scale
+    _, c, ok, good = _fairest_candidate(solve, G, h, lambda c: _one_widest(c, knots))
+    return (c, ok, good), scale
 
 
 def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
@@ -466,8 +461,7 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     """The fairest SAC and waterline together (`_joint_qps`), for designs where the waterline
     fitted to the SAC alone cannot keep every station buildable. The station condition is
     linearised about the half-breadths ``b0`` to choose the waterline's widest-point
-    candidate (the candidates only where the QP without the one-maximum rows needs them, as
-    in `_solve_waterline_qps`), then about each solution's own half-breadths until a pass
+    candidate (`_fairest_candidate`), then about each solution's own half-breadths until a pass
     moves the station half-breadths by < 1e-9 of the largest, at most `_JOINT_PASSES`
     passes: at that fixed point the linearised KKT conditions are the exact ones. Returns
     ``((c_sac, c_wl), ok, sac_realistic, wl_realistic)``, ``ok`` false where no pass
@@ -480,16 +474,7 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     def solve(g, hh):
         return solve_qp(QP(H, A, b, g, hh))
 
-    c0, ok0, _, infeasible = solve(G[0], h[0])
-    good0 = ok0 & _one_widest(c0[n:], knots)
-
-    def candidates():
-        cs, oks, energies, _ = _each(solve, G[1:], h[1:])
-        good = oks & jax.vmap(lambda c: _one_widest(c[n:], knots))(cs)
-        best = jnp.argmin(jnp.where(good, energies, jnp.inf))
-        return best + 1, cs[best], good[best]
-
-    best, c, good = jax.lax.cond(good0 | infeasible, lambda: (0, c0, good0), candidates)
+    best, c, _, good = _fairest_candidate(solve, G, h, lambda c: _one_widest(c[n:], knots))
 
     def relinearise(carry):
         i, c, _, _, _ = carry

@@ -284,11 +284,12 @@ def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, 
     negative (a row taken as active that is not), the row with the most negative
     multiplier is dropped and the system solved again, until none is negative or `DROPS`
     rows are dropped (primal active-set steps without a ratio test); that set is taken
-    where its solution is verified. Returns the solution, whether it is verified optimal (feasible to `TOL`; its
-    multipliers ≥ 0, or, where the active rows are degenerate and the kept ones'
-    multipliers are not all ≥ 0, the converged interior point's multipliers certify the
-    same point), ½cᵀHc, and whether the interior point's multipliers prove the constraints
-    infeasible (`_infeasible`; then so is every QP with these rows and more)."""
+    where its solution is verified. Returns the solution, whether it is verified optimal
+    (feasible to `TOL`; its multipliers ≥ 0, or, where the active rows are degenerate and
+    the kept ones' multipliers are not all ≥ 0, the converged interior point's
+    multipliers certify the same point), ½cᵀHc, and whether the interior point's
+    multipliers prove the constraints infeasible (`_infeasible`; then so is every QP with
+    these rows and more)."""
     H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
     basis_eq, reduced, fixed, (c0, Z) = reduce_to_null_space(H, A, b, G, h)
     s, z, _, u, converged = _interior_point(*reduced)

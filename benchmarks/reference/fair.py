@@ -276,12 +276,12 @@ def _waterline_in_bounds(p, area, xi, q_range, profile, meet, knots, gram, A, b,
     G0 = np.concatenate([-_basis(knots, tp), -rows, rows[fin]])
     h0 = np.concatenate([np.zeros(tp.size), -lo / scale, hi[fin] / scale])
     G0, h0 = _unit(G0, h0)
-    tt = _grid(len(knots) - 4)
+    n = len(knots) - 4
+    tt, side = _grid(n), sides(n)[0]
     best = None
     for ts in [None, *WIDEST]:
         G, h = G0, h0
         if ts is not None:
-            side = sides(len(knots) - 4)[0]
             G = np.concatenate([G0, _unit(_shape_rows(knots, ts, side)[SAMPLES + 1:], np.zeros(2 * side))[0]])
             h = np.concatenate([h0, np.zeros(2 * side)])
         ci, oki = _qp(gram, A, b, G, h)
@@ -353,13 +353,12 @@ def fair_joint(p, n, n_stations, q_range, profile, sections="eq17"):
             b0 = b1
         return z, ok and np.max(exact(z)) <= 1e-9
 
-    tt_grid = _grid(n)
+    tt_grid, side = _grid(n), sides(n)[0]
     split_free = np.zeros((0, 2 * n))
     best = None
     for ts in [None, *WIDEST]:
         extra = split_free if ts is None else np.hstack(
-            [np.zeros((2 * sides(n)[0], n)),
-             _unit(_shape_rows(knots, ts, sides(n)[0])[SAMPLES + 1:], np.zeros(2 * sides(n)[0]))[0]])
+            [np.zeros((2 * side, n)), _unit(_shape_rows(knots, ts, side)[SAMPLES + 1:], np.zeros(2 * side))[0]])
         G, h = _unit(np.vstack([lin_G, extra]), np.concatenate([lin_h, np.zeros(extra.shape[0])]))
         z, ok = solve(G, h)
         cw = z[n:]
