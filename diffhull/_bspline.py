@@ -131,6 +131,47 @@ def basis(
     return _basis_set(knots, degree, t, (deriv,))[0]
 
 
+def span_basis(
+    knots: Float[Array, " m"], degree: int, span: np.ndarray, t: Float[Array, " k"]
+) -> tuple[Float[Array, "k p1"], Float[Array, "k p1"]]:
+    """The ``degree + 1`` basis functions nonzero on knot span ``span`` (static indices,
+    one per point, ``knots[span] ≤ t ≤ knots[span + 1]``) and their first derivatives at
+    ``t``: ``N_{s−p} … N_s`` by A2.2 on the span's own ``2p`` knots, the derivative by
+    Eq. 2.9 from the degree ``p − 1`` functions. For points whose span is known (nodes of
+    a per-span quadrature) this touches ``p + 1`` functions instead of all of them, so its
+    derivatives with respect to traced knots stay small. An empty span gives zeros."""
+    p = degree
+    span = np.asarray(span)
+    left = [t - knots[span + 1 - j] for j in range(p + 1)]  # left[j] = t − U_{s+1−j}
+    right = [knots[span + j] - t for j in range(p + 1)]  # right[j] = U_{s+j} − t
+    funcs, lower = [jnp.ones_like(t)], None
+    for j in range(1, p + 1):
+        lower, saved, new = funcs, jnp.zeros_like(t), []
+        for r in range(j):
+            temp = _safe_div(funcs[r], right[r + 1] + left[j - r])
+            new.append(saved + right[r + 1] * temp)
+            saved = left[j - r] * temp
+        funcs = new + [saved]
+    if p == 0:
+        return funcs[0][:, None], jnp.zeros_like(t)[:, None]
+    # N'_{i,p} = p·N_{i,p−1}/(U_{i+p} − U_i) − p·N_{i+1,p−1}/(U_{i+p+1} − U_{i+1}), i = s−p … s
+    slopes = []
+    for j in range(p + 1):
+        i = span - p + j
+        a = _safe_div(p * lower[j - 1], knots[i + p] - knots[i]) if j > 0 else 0.0
+        b = _safe_div(p * lower[j], knots[i + p + 1] - knots[i + 1]) if j < p else 0.0
+        slopes.append(a - b)
+    return jnp.stack(funcs, -1), jnp.stack(slopes, -1)
+
+
+def span_placement(span: np.ndarray, degree: int, n: int) -> np.ndarray:
+    """``(k, p + 1, n)`` 0/1 map of `span_basis`'s local functions ``N_{s−p} … N_s`` of
+    each point's span ``s`` to the ``n`` global ones (a dense contraction, whose
+    transpose XLA runs faster than a scatter)."""
+    local = np.asarray(span)[:, None] - degree + np.arange(degree + 1)
+    return (local[..., None] == np.arange(n)).astype(float)
+
+
 class SpanPolynomials:
     """The basis of a static knot vector as one polynomial per knot span.
 

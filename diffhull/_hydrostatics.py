@@ -2,13 +2,23 @@
 
 from __future__ import annotations
 
+import functools
+from typing import Any, NamedTuple
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._bspline import BSplineSurface, basis, basis_derivatives, clamped_uniform_knots
+from ._bspline import (
+    BSplineSurface,
+    basis,
+    basis_derivatives,
+    clamped_uniform_knots,
+    span_basis,
+    span_placement,
+)
 from ._roots import bracketed_newton
 
 _FIELDS = (
@@ -136,6 +146,12 @@ def hydrostatics(
     ``n_v=64, n_u=16``, the largest relative error of any field is 2.3e-5 (BMl) with
     ``n_v=12``, 8e-8 with the default ``n_v=24`` and 1.1e-8 with ``n_v=32``; on the
     patrol boat 9e-8 already with ``n_v=12``.
+
+    **Derivatives.** With a `Hull` (its u knots static) the immersed and waterplane
+    integrals of each iso-v curve carry their explicit Jacobian (`_iso_v`), the exact
+    derivative of the same quadrature, so a reverse-mode Jacobian of many fields costs one
+    Jacobian evaluation rather than a reverse pass per field; a bare surface is
+    differentiated by plain autodiff (tested equal to rounding).
     """
     surface, d, u_knots = surface_draught_and_knots(surface_or_hull, draught, "hydrostatics")
     from ._programs import run
@@ -168,8 +184,8 @@ def warm_up(options, n_v: int = N_V, n_u: int = N_U) -> None:
 def _fit_u_knots(surface: BSplineSurface) -> tuple[float, ...] | None:
     """A `Hull`'s u knots, which are the station fit's clamped uniform knots by
     construction, as a static tuple: the u basis then has constant knot reciprocals and
-    its custom JVP (a reverse-mode Jacobian of design + hydrostatics measured 1.27×
-    cheaper). Concrete knots are checked; if they differ, ``None`` (traced knots)."""
+    the integrals their explicit Jacobian (`_iso_v_static`). Concrete knots are checked;
+    if they differ, ``None`` (traced knots)."""
     k = clamped_uniform_knots(surface.control_points.shape[0], surface.degree_u)
     concrete = not isinstance(surface.knots_u, jax.core.Tracer)
     if concrete and not np.array_equal(np.asarray(surface.knots_u), k):
@@ -200,6 +216,131 @@ def surface_draught_and_knots(surface_or_hull, draught, func: str):
     return surface, jnp.asarray(draught, dtype=float), u_knots
 
 
+def _integrands(pt, p_u, p_v):
+    """The immersed-surface integrands ``(y·N_y, x·y·N_y, z·y·N_y, |N|)`` at points
+    ``pt`` with tangents ``p_u``, ``p_v`` (``N = S_u × S_v``, trailing axis 3), and their
+    partial derivatives with respect to ``pt``, ``p_u`` and ``p_v`` (each ``(..., 4, 3)``)."""
+    x, y, z = pt[..., 0], pt[..., 1], pt[..., 2]
+    nrm = jnp.cross(p_u, p_v)
+    n_y = nrm[..., 1]
+    ydn = y * n_y
+    size = jnp.sqrt(jnp.sum(nrm**2, -1) + 1e-300)
+    f = jnp.stack([ydn, x * ydn, z * ydn, size], -1)
+    zero = jnp.zeros_like(y)
+    dny_du = jnp.stack([-p_v[..., 2], zero, p_v[..., 0]], -1)  # ∂N_y/∂S_u
+    dny_dv = jnp.stack([p_u[..., 2], zero, -p_u[..., 0]], -1)  # ∂N_y/∂S_v
+    unit = nrm / size[..., None]
+    f_p = jnp.stack([jnp.stack([zero, n_y, zero], -1), jnp.stack([ydn, x * n_y, zero], -1),
+                     jnp.stack([zero, z * n_y, ydn], -1), jnp.zeros_like(pt)], -2)  # fmt: skip
+    moments = jnp.stack([y, x * y, z * y], -1)[..., None]
+    f_u = jnp.concatenate([moments * dny_du[..., None, :], jnp.cross(p_v, unit)[..., None, :]], -2)
+    f_v = jnp.concatenate([moments * dny_dv[..., None, :], jnp.cross(unit, p_u)[..., None, :]], -2)
+    return f, f_p, f_u, f_v
+
+
+def _waterline_integrands(p_w, p_u, p_v, inside):
+    """Waterplane integrands ``(y, x·y, x²·y, y³/3)·dx/dv`` at the cut point ``p_w`` of an
+    iso-v curve, whose tangent along the cut is ``dS/dv = S_u·du*/dv + S_v`` with
+    ``du*/dv = −z_v / z_u`` (zero where not ``inside``)."""
+    du = jnp.where(inside, -p_v[2] / jnp.where(inside, p_u[2], 1.0), 0.0)
+    x, y, dx = p_w[0], p_w[1], p_u[0] * du + p_v[0]
+    return jnp.stack([y * dx, x * y * dx, x**2 * y * dx, y**3 / 3 * dx])
+
+
+class _URule(NamedTuple):
+    """The u side of the quadrature: knots (NumPy or traced), degree, and ``n`` Gauss–
+    Legendre nodes per knot span."""
+
+    knots: Any
+    degree: int
+    n: int
+
+    def nodes(self):
+        return np.polynomial.legendre.leggauss(self.n)
+
+    def spans(self):
+        n = self.knots.shape[0] - self.degree - 1
+        return self.knots[self.degree : n], self.knots[self.degree + 1 : n + 1]
+
+
+def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
+    """Per iso-v curve (control points ``c``, their v-derivatives ``cv``): the immersed
+    integrals in u of `_integrands` and the waterplane integrands (8 values); with
+    ``jacobian``, also their derivatives with respect to ``c``, ``cv`` (``(8, n, 3)``
+    each) and ``d`` (``(8,)``), the exact derivative of the same quadrature.
+
+    The immersed part is ``0 ≤ u ≤ u*`` with ``z(u*) = d`` (`_monotone_root`); Gauss–
+    Legendre nodes on each knot span truncated at u*. The derivative adds to the direct
+    terms ``Σ w·(f_S·N_i + f_{S_u}·N_i′)`` those of u*: ``∂u*/∂c_{i,z} = −N_i(u*)/z_u``,
+    ``∂u*/∂d = 1/z_u``, which move the nodes and weights of the span that u* cuts."""
+    ku, pu, (ua, ub), (g, gw) = rule.knots, rule.degree, rule.spans(), rule.nodes()
+    us = _monotone_root(c[:, 2], ku, pu, d)
+    b0, b1, b2 = basis_derivatives(ku, pu, us, 2)
+    p_w, p_u, p_v = b0 @ c, b1 @ c, b0 @ cv
+    inside = _inside(c[:, 2], d) & (p_u[2] > 0)
+    wl = _waterline_integrands(p_w, p_u, p_v, inside)
+    half = 0.5 * (jnp.clip(us, ua, ub) - ua)  # (n_spans,)
+    u = (ua + half)[:, None] + half[:, None] * g[None]  # (n_spans, n_u)
+    w = half[:, None] * gw[None]
+    # on each span only its p + 1 basis functions and control points
+    n_spans, n_u = u.shape
+    span = np.repeat(np.arange(pu, pu + n_spans), n_u)
+    loc0, loc1 = (b.reshape(n_spans, n_u, -1) for b in span_basis(ku, pu, span, u.ravel()))
+    place = span_placement(np.arange(pu, pu + n_spans), pu, c.shape[0])  # (n_spans, p + 1, n)
+    c_loc, cv_loc = (jnp.einsum("sji,ik->sjk", place, a) for a in (c, cv))
+    pt, pu_, pv_ = (jnp.einsum("sgj,sjk->sgk", b, a) for b, a in ((loc0, c_loc), (loc1, c_loc), (loc0, cv_loc)))
+    f, f_p, f_u, f_v = _integrands(pt, pu_, pv_)
+    values = jnp.concatenate([jnp.einsum("sg,sgo->o", w, f), wl])
+    if not jacobian:
+        return values
+    # ∂/∂u* of the quadrature: only the span that u* cuts moves (its nodes and weights)
+    cut = (us > ua) & (us < ub)  # one span, or none where u* is an end or a knot
+    u_cut, w_cut, f_cut = (jnp.einsum("s,s...->...", cut.astype(u.dtype), a) for a in (u, w, f))
+    n0, n1, n2 = basis_derivatives(ku, pu, u_cut, 2)
+    p, p_s, p_ss, q_s = n0 @ c, n1 @ c, n2 @ c, n1 @ cv
+    _, g_p, g_u, g_v = _integrands(p, p_s, n0 @ cv)
+    f_s = jnp.einsum("gok,gk->go", g_p, p_s) + jnp.einsum("gok,gk->go", g_u, p_ss) + jnp.einsum("gok,gk->go", g_v, q_s)
+    quad_us = 0.5 * ((1 + g) * w_cut) @ f_s + 0.5 * gw @ f_cut
+    # the direct terms
+    a, b = (w[..., None, None] * x for x in (f_p, f_u))  # (n_spans, n_u, 4, 3)
+    local_c = jnp.einsum("sgok,sgj->sokj", a, loc0) + jnp.einsum("sgok,sgj->sokj", b, loc1)
+    local_cv = jnp.einsum("sgok,sgj->sokj", w[..., None, None] * f_v, loc0)
+    quad_c, quad_cv = (jnp.einsum("sokj,sji->oik", x, place) for x in (local_c, local_cv))
+    # the waterplane integrands through the cut point and its tangents there
+    h_p, h_u, h_v = jax.jacfwd(_waterline_integrands, (0, 1, 2))(p_w, p_u, p_v, inside)
+    wl_us = h_p @ p_u + h_u @ (b2 @ c) + h_v @ (b1 @ cv)
+    wl_c = h_p[:, None, :] * b0[None, :, None] + h_u[:, None, :] * b1[None, :, None]
+    wl_cv = h_v[:, None, :] * b0[None, :, None]
+    d_c = jnp.concatenate([quad_c, wl_c])
+    d_cv = jnp.concatenate([quad_cv, wl_cv])
+    d_us = jnp.concatenate([quad_us, wl_us])
+    z_u = b1 @ c[:, 2]
+    ok = _inside(c[:, 2], d) & (z_u > 0)
+    inv = jnp.where(ok, 1.0 / jnp.where(ok, z_u, 1.0), 0.0)
+    d_c = d_c.at[:, :, 2].add(-d_us[:, None] * (b0 * inv)[None])
+    return values, d_c, d_cv, d_us * inv
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
+def _iso_v_static(c, cv, d, key: tuple):
+    """`_iso_v` over a batch of iso-v curves ``(n_q, n, 3)`` for the static u rule
+    ``key = (knots, degree, n_u)``, differentiated by its explicit Jacobian: the tangent
+    is one contraction with the per-curve Jacobians, so a reverse-mode Jacobian of many
+    outputs costs one Jacobian evaluation, not a reverse pass each."""
+    rule = _URule(np.asarray(key[0]), *key[1:])
+    return jax.vmap(lambda a, b: _iso_v(a, b, d, rule))(c, cv)
+
+
+@_iso_v_static.defjvp
+def _iso_v_static_jvp(key, primals, tangents):
+    rule = _URule(np.asarray(key[0]), *key[1:])
+    c, cv, d = primals
+    dc, dcv, dd = tangents
+    values, j_c, j_cv, j_d = jax.vmap(lambda a, b: _iso_v(a, b, d, rule, jacobian=True))(c, cv)
+    tangent = jnp.einsum("voik,vik->vo", j_c, dc) + jnp.einsum("voik,vik->vo", j_cv, dcv) + j_d * dd
+    return values, tangent
+
+
 @eqx.filter_jit
 def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int, u_knots=None) -> Hydrostatics:
     cp = surface.control_points
@@ -212,7 +353,7 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     ua, ub = ku[pu:n_cu], ku[pu + 1 : n_cu + 1]
 
     def iso(v, dv=0):
-        return jnp.einsum("j,ijk->ik", basis(kv, pv, v, dv), cp)  # (n_u, 3)
+        return jnp.einsum("...j,ijk->...ik", basis(kv, pv, v, dv), cp)  # (..., n_u, 3)
 
     def cut(v):
         """The cut ``u*(v)``, the waterline point ``S(u*, v)`` and its tangent along the
@@ -226,25 +367,16 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
         du = jnp.where(inside, -p_v[2] / jnp.where(inside, p_u[2], 1.0), 0.0)
         return c, cv, us, p, p_u * du + p_v
 
-    def per_v(v):
-        c, cv, us, p_w, jv = cut(v)
-        hi = jnp.clip(us, ua, ub)  # (n_spans,)
-        half = 0.5 * (hi - ua)
-        u = (ua + half)[:, None] + half[:, None] * g[None]  # (n_spans, n_u)
-        w = half[:, None] * gw[None]
-        nu0, nu1 = basis(ku, pu, u), basis(ku, pu, u, 1)
-        pt, pu_, pv_ = nu0 @ c, nu1 @ c, nu0 @ cv
-        nrm = jnp.cross(pu_, pv_)
-        x, y, z = pt[..., 0], pt[..., 1], pt[..., 2]
-        ydn = y * nrm[..., 1]
-        vol = jnp.sum(w * ydn)
-        mx = jnp.sum(w * x * ydn)
-        mz = jnp.sum(w * z * ydn)
-        wet = jnp.sum(w * jnp.sqrt(jnp.sum(nrm**2, -1) + 1e-300))
-        xw, yw, dx = p_w[0], p_w[1], jv[0]  # waterline: the cut point and dx/dv along the cut
-        return jnp.stack([vol, mx, mz, wet, yw * dx, xw * yw * dx, xw**2 * yw * dx, yw**3 / 3 * dx])
-
-    acc = jax.vmap(per_v)(vq) * vw[:, None]
+    n_cv = kv.shape[0] - pv - 1
+    span = np.repeat(np.arange(pv, n_cv), n_v)  # vq's knot spans, in order
+    place = span_placement(span, pv, n_cv)
+    b_q, b1_q = (jnp.einsum("qj,qjc->qc", b, place) for b in span_basis(kv, pv, span, vq))
+    c_q, cv_q = (jnp.einsum("qc,ick->qik", b, cp) for b in (b_q, b1_q))
+    if u_knots is not None:  # static u knots: the explicit Jacobian
+        acc = _iso_v_static(c_q, cv_q, d, (tuple(u_knots), pu, n_u))
+    else:
+        acc = jax.vmap(lambda a, b: _iso_v(a, b, d, _URule(ku, pu, n_u)))(c_q, cv_q)
+    acc = acc * vw[:, None]
     vol, mx, mz, wet, a_w, m_w, i_w, it_w = jnp.sum(acc, axis=0)
     volume = 2 * vol
     lcb = mx / vol
@@ -254,9 +386,8 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     i_t = 2 * it_w
     i_l = 2 * i_w - awp * lcf**2
     vs = jnp.linspace(0.0, 1.0, 201)
-    wl = jax.vmap(lambda v: cut(v)[3])(vs)  # waterline points, its ends included
-    x_aft, x_fore = wl[0, 0], wl[-1, 0]
-    lwl = x_fore - x_aft
+    # the waterline sampled (gradient-stopped) only to find its widest point
+    wl = jax.lax.stop_gradient(jax.vmap(lambda v: cut(v)[3])(vs))
 
     # waterline breadth: the largest cut half-breadth, refined by Newton on dy/dv = 0
     def refine(_, v):
@@ -267,7 +398,11 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     # dy/dv = 0 at v_b, so v_b's own derivative adds nothing to bwl's (envelope theorem)
     v0 = jax.lax.stop_gradient(vs[jnp.argmax(wl[:, 1])])
     v_b = jax.lax.stop_gradient(jax.lax.fori_loop(0, 8, refine, v0))
-    bwl = 2 * jnp.maximum(cut(v_b)[3][1], jnp.max(wl[:, 1]))
+    # the ends, the refined widest point and the widest sample, differentiably
+    ends_and_widest = jax.vmap(lambda v: cut(v)[3])(jnp.stack([vs[0], vs[-1], v_b, v0]))
+    x_aft, x_fore = ends_and_widest[0, 0], ends_and_widest[1, 0]
+    lwl = x_fore - x_aft
+    bwl = 2 * jnp.max(ends_and_widest[2:, 1])
 
     # midship section: iso-v curve with keel point at x_aft + lwl/2
     xm = x_aft + 0.5 * lwl

@@ -5,7 +5,7 @@ import pytest
 from scipy.interpolate import BSpline
 
 import diffhull as dh
-from diffhull._bspline import SpanPolynomials, averaged_knots, clamped_uniform_knots
+from diffhull._bspline import SpanPolynomials, averaged_knots, clamped_uniform_knots, span_basis
 
 
 def _random_knots(rng, n_ctrl, degree):
@@ -26,6 +26,40 @@ def test_basis_matches_scipy_and_sums_to_one(degree):
         np.testing.assert_allclose(ours, ref, atol=1e-11 * scale, rtol=0)
     np.testing.assert_allclose(np.asarray(dh.basis(knots, degree, t)).sum(-1), 1.0, atol=1e-14)
     np.testing.assert_allclose(np.asarray(dh.basis(knots, degree, t, 1)).sum(-1), 0.0, atol=1e-10)
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3, 5])
+def test_span_basis_matches_scipy_values_slopes_and_knot_derivatives(degree):
+    """The span-local basis (A2.2 on each span's own knots) equals SciPy's functions
+    N_{s−p} … N_s and their slopes inside each span, its derivative with respect to the
+    knots matches finite differences of SciPy's, and an empty span gives zeros."""
+    rng = np.random.default_rng(10 + degree)
+    n = degree + 6
+    knots = _random_knots(rng, n, degree)
+    span = np.repeat(np.arange(degree, n), 3)
+    a, b = knots[span], knots[span + 1]
+    t = a + (b - a) * np.tile([0.1, 0.5, 0.9], n - degree)
+    vals, slopes = span_basis(jnp.asarray(knots), degree, span, jnp.asarray(t))
+    cols = span[:, None] - degree + np.arange(degree + 1)
+
+    def ref(k, nu):
+        full = np.stack([BSpline(k, np.eye(n)[i], degree)(t, nu=nu) for i in range(n)], -1)
+        return np.take_along_axis(full, cols, 1)
+
+    np.testing.assert_allclose(np.asarray(vals), ref(knots, 0), atol=1e-13, rtol=0)
+    np.testing.assert_allclose(np.asarray(slopes), ref(knots, 1), atol=1e-10 * np.abs(ref(knots, 1)).max(), rtol=0)
+    jac = jax.jacfwd(lambda k: span_basis(k, degree, span, jnp.asarray(t))[0])(jnp.asarray(knots))
+    for j in range(degree + 1, n):  # every interior knot
+        h, shifted = 1e-5, []
+        for step in (2, 1, -1, -2):
+            k = knots.copy()
+            k[j] += step * h
+            shifted.append(ref(k, 0))
+        fd = (-shifted[0] + 8 * shifted[1] - 8 * shifted[2] + shifted[3]) / (12 * h)
+        np.testing.assert_allclose(np.asarray(jac[..., j]), fd, atol=1e-8 * max(1.0, np.abs(fd).max()), rtol=0)
+    empty = np.array([0, 0, 0, 0.5, 0.5, 1, 1, 1.0])
+    v, s = span_basis(jnp.asarray(empty), 2, np.array([3]), jnp.asarray([0.5]))
+    assert np.all(np.asarray(v) == 0) and np.all(np.asarray(s) == 0)
 
 
 def test_repeated_interior_knot_and_right_end():

@@ -159,6 +159,34 @@ def test_hull_path_with_static_u_knots_equals_bare_surface(patrol_hull):
     assert a == b
 
 
+def test_explicit_jacobian_of_the_hull_path_equals_autodiff_of_the_bare_surface(patrol_hull):
+    """With static u knots (a `Hull`) the immersed integrals are differentiated by their
+    explicit per-iso-v-curve Jacobian (`_iso_v_static`); the bare surface's path is plain
+    autodiff of the same quadrature. Both modes, every field, with respect to the control
+    points and the draught, agree to rounding."""
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from diffhull._hydrostatics import _FIELDS, N_U, N_V, _fit_u_knots, _surface_hydrostatics
+
+    names = [f[0] for f in _FIELDS if f[0] != "draught"]
+    s = patrol_hull.surface
+    static = _fit_u_knots(s)
+
+    def fields(cp, d, u_knots):
+        h = _surface_hydrostatics(eqx.tree_at(lambda q: q.control_points, s, cp), d, N_V, N_U, u_knots)
+        return jnp.stack([getattr(h, n) for n in names])
+
+    args = (s.control_points, jnp.asarray(patrol_hull.params.draught, float))
+    for jac in (jax.jacrev, jax.jacfwd):
+        ours = jax.jit(jac(lambda c, d: fields(c, d, static), (0, 1)))(*args)
+        plain = jax.jit(jac(lambda c, d: fields(c, d, None), (0, 1)))(*args)
+        for a, b in zip(ours, plain):
+            a, b = np.asarray(a).reshape(len(names), -1), np.asarray(b).reshape(len(names), -1)
+            tol = 1e-12 * (np.abs(b).max(axis=1, keepdims=True) + 1.0)  # lwl's d-derivative is 0
+            assert np.all(np.abs(a - b) <= tol), names[int(np.argmax(np.abs(a - b).max(1) / tol[:, 0]))]
+
+
 def test_warm_up_compiles_what_a_hull_of_the_options_needs():
     """`warm_up(options)` (what the command line runs beside the design) leaves nothing for
     `hydrostatics(hull)` to compile: its surface shapes and static u knots are those of a
