@@ -238,12 +238,28 @@ def _integrands(pt, p_u, p_v):
     return f, f_p, f_u, f_v
 
 
+def _cut_point(c, cv, d, knots, degree: int, n_deriv: int = 1):
+    """Where the iso-v curve with control points ``c`` (v-derivatives ``cv``) crosses the
+    waterplane: ``u*`` with ``z(u*) = d`` (`_monotone_root`), the basis there (derivatives
+    0 … ``n_deriv``), ``S``, ``S_u``, ``S_v`` and whether u* is an inner root with
+    ``z_u > 0``."""
+    us = _monotone_root(c[:, 2], knots, degree, d)
+    b = basis_derivatives(knots, degree, us, n_deriv)
+    p, p_u, p_v = b[0] @ c, b[1] @ c, b[0] @ cv
+    return us, b, p, p_u, p_v, _inside(c[:, 2], d) & (p_u[2] > 0)
+
+
+def _cut_tangent(p_u, p_v, inside):
+    """The waterline's tangent ``dS/dv = S_u·du*/dv + S_v`` along the cut, with
+    ``du*/dv = −z_v / z_u`` (zero where not ``inside``: u* clipped to an end)."""
+    du = jnp.where(inside, -p_v[2] / jnp.where(inside, p_u[2], 1.0), 0.0)
+    return p_u * du + p_v
+
+
 def _waterline_integrands(p_w, p_u, p_v, inside):
     """Waterplane integrands ``(y, x·y, x²·y, y³/3)·dx/dv`` at the cut point ``p_w`` of an
-    iso-v curve, whose tangent along the cut is ``dS/dv = S_u·du*/dv + S_v`` with
-    ``du*/dv = −z_v / z_u`` (zero where not ``inside``)."""
-    du = jnp.where(inside, -p_v[2] / jnp.where(inside, p_u[2], 1.0), 0.0)
-    x, y, dx = p_w[0], p_w[1], p_u[0] * du + p_v[0]
+    iso-v curve (`_cut_tangent`)."""
+    x, y, dx = p_w[0], p_w[1], _cut_tangent(p_u, p_v, inside)[0]
     return jnp.stack([y * dx, x * y * dx, x**2 * y * dx, y**3 / 3 * dx])
 
 
@@ -274,10 +290,7 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     terms ``Σ w·(f_S·N_i + f_{S_u}·N_i′)`` those of u*: ``∂u*/∂c_{i,z} = −N_i(u*)/z_u``,
     ``∂u*/∂d = 1/z_u``, which move the nodes and weights of the span that u* cuts."""
     ku, pu, (ua, ub), (g, gw) = rule.knots, rule.degree, rule.spans(), rule.nodes()
-    us = _monotone_root(c[:, 2], ku, pu, d)
-    b0, b1, b2 = basis_derivatives(ku, pu, us, 2)
-    p_w, p_u, p_v = b0 @ c, b1 @ c, b0 @ cv
-    inside = _inside(c[:, 2], d) & (p_u[2] > 0)
+    us, (b0, b1, b2), p_w, p_u, p_v, inside = _cut_point(c, cv, d, ku, pu, 2)
     wl = _waterline_integrands(p_w, p_u, p_v, inside)
     half = 0.5 * (jnp.clip(us, ua, ub) - ua)  # (n_spans,)
     u = (ua + half)[:, None] + half[:, None] * g[None]  # (n_spans, n_u)
@@ -314,9 +327,7 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     d_c = jnp.concatenate([quad_c, wl_c])
     d_cv = jnp.concatenate([quad_cv, wl_cv])
     d_us = jnp.concatenate([quad_us, wl_us])
-    z_u = b1 @ c[:, 2]
-    ok = _inside(c[:, 2], d) & (z_u > 0)
-    inv = jnp.where(ok, 1.0 / jnp.where(ok, z_u, 1.0), 0.0)
+    inv = jnp.where(inside, 1.0 / jnp.where(inside, p_u[2], 1.0), 0.0)  # ∂u*/∂d
     d_c = d_c.at[:, :, 2].add(-d_us[:, None] * (b0 * inv)[None])
     return values, d_c, d_cv, d_us * inv
 
@@ -353,19 +364,13 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     ua, ub = ku[pu:n_cu], ku[pu + 1 : n_cu + 1]
 
     def iso(v, dv=0):
-        return jnp.einsum("...j,ijk->...ik", basis(kv, pv, v, dv), cp)  # (..., n_u, 3)
+        return jnp.einsum("j,ijk->ik", basis(kv, pv, v, dv), cp)  # (n_u, 3)
 
     def cut(v):
-        """The cut ``u*(v)``, the waterline point ``S(u*, v)`` and its tangent along the
-        cut, ``dS/dv = S_u·du*/dv + S_v`` with ``du*/dv = −z_v / z_u`` (zero where the
-        root is clipped to an end of the curve)."""
-        c, cv = iso(v), iso(v, 1)
-        us = _monotone_root(c[:, 2], ku, pu, d)
-        b0, b1 = basis_derivatives(ku, pu, us, 1)
-        p, p_u, p_v = b0 @ c, b1 @ c, b0 @ cv
-        inside = _inside(c[:, 2], d) & (p_u[2] > 0)
-        du = jnp.where(inside, -p_v[2] / jnp.where(inside, p_u[2], 1.0), 0.0)
-        return c, cv, us, p, p_u * du + p_v
+        """The waterline point ``S(u*(v), v)`` and its tangent along the cut (`_cut_point`,
+        `_cut_tangent`)."""
+        _, _, p, p_u, p_v, inside = _cut_point(iso(v), iso(v, 1), d, ku, pu)
+        return p, _cut_tangent(p_u, p_v, inside)
 
     n_cv = kv.shape[0] - pv - 1
     span = np.repeat(np.arange(pv, n_cv), n_v)  # vq's knot spans, in order
@@ -387,11 +392,11 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     i_l = 2 * i_w - awp * lcf**2
     vs = jnp.linspace(0.0, 1.0, 201)
     # the waterline sampled (gradient-stopped) only to find its widest point
-    wl = jax.lax.stop_gradient(jax.vmap(lambda v: cut(v)[3])(vs))
+    wl = jax.lax.stop_gradient(jax.vmap(lambda v: cut(v)[0])(vs))
 
     # waterline breadth: the largest cut half-breadth, refined by Newton on dy/dv = 0
     def refine(_, v):
-        dy, h = jax.jvp(lambda v: cut(v)[4][1], (v,), (jnp.ones_like(v),))  # dy/dv, d²y/dv²
+        dy, h = jax.jvp(lambda v: cut(v)[1][1], (v,), (jnp.ones_like(v),))  # dy/dv, d²y/dv²
         vn = v - dy / jnp.where(h < 0, h, -1.0)
         return jnp.clip(jnp.where(h < 0, vn, v), 0.0, 1.0)
 
@@ -399,7 +404,7 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     v0 = jax.lax.stop_gradient(vs[jnp.argmax(wl[:, 1])])
     v_b = jax.lax.stop_gradient(jax.lax.fori_loop(0, 8, refine, v0))
     # the ends, the refined widest point and the widest sample, differentiably
-    ends_and_widest = jax.vmap(lambda v: cut(v)[3])(jnp.stack([vs[0], vs[-1], v_b, v0]))
+    ends_and_widest = jax.vmap(lambda v: cut(v)[0])(jnp.stack([vs[0], vs[-1], v_b, v0]))
     x_aft, x_fore = ends_and_widest[0, 0], ends_and_widest[1, 0]
     lwl = x_fore - x_aft
     bwl = 2 * jnp.max(ends_and_widest[2:, 1])
