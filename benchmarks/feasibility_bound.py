@@ -108,7 +108,7 @@ def _feasible(G, h, A, b, knots, n, tp, one_widest) -> bool:
     for t_w in fair.WIDEST if one_widest else [None]:
         Gw, hw = G, h
         if t_w is not None:
-            rows = fair._shape_rows(knots, t_w)[tp.size:]  # rising before t_w, falling after
+            rows = fair._shape_rows(knots, t_w, fair.sides(n)[0])[tp.size:]  # rising before t_w, falling after
             Gw = np.vstack([G, np.hstack([zero((rows.shape[0], n)), rows])])
             hw = np.concatenate([h, zero(rows.shape[0])])
         r = scipy.optimize.linprog(np.zeros(2 * n), *fair._unit(Gw, hw), A_eq=A, b_eq=b, bounds=(None, None),

@@ -196,12 +196,13 @@ def test_reference_agrees_on_fair_curves(preset):
 def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_narrow():
     """`benchmarks/feasibility_bound.py`'s linear programme (any SAC and waterline in the
     fair curves' space meeting Table 1 with every station buildable) is feasible for the
-    presets and `conftest.fuller_preset`'s variants, which fair curves build
-    (tests/test_fair.py), and infeasible for the patrol boat with a deck 15 % narrower,
-    which fair curves refuse (``test_fair_waterline_stays_inside_the_deckline``), with any
-    section shape too (``sections="rectangle"``). With 10 % less draught, which fair curves
-    also refuse (``test_fair_waterline_conflict_is_a_named_design_error``), Eq. (17)'s
-    stations leave no such pair of curves; ``sections="flat"``'s, which fair curves build
+    presets, also with one widest point of the waterline (``one_widest``), and for
+    `conftest.fuller_preset`'s variants, which fair curves build (tests/test_fair.py), and
+    infeasible for the patrol boat with a deck 15 % narrower, which fair curves refuse
+    (``test_fair_waterline_stays_inside_the_deckline``), with any section shape too
+    (``sections="rectangle"``). With 10 % less draught, which fair curves also refuse
+    (``test_fair_waterline_conflict_is_a_named_design_error``), Eq. (17)'s stations leave no
+    such pair of curves; ``sections="flat"``'s, which fair curves build
     (`conftest.shallower_patrol_boat` in tests/test_fair.py), and sections filling their
     box would."""
     from benchmarks.feasibility_bound import buildable
@@ -211,6 +212,7 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     args = (opts.curve_ctrl, *opts.station_q, opts.n_stations)
     for name in ("patrol_boat", "sailing_ship"):
         assert buildable(as_numpy(getattr(dh.presets, name)()), *args)
+        assert buildable(as_numpy(getattr(dh.presets, name)()), *args, one_widest=True)
         assert buildable(as_numpy(fuller_preset(name)), *args)
     base = dh.presets.patrol_boat()
     deck = base.deckline_halfbreadth
