@@ -159,11 +159,14 @@ def test_hull_path_with_static_u_knots_equals_bare_surface(patrol_hull):
     assert a == b
 
 
-def test_explicit_jacobian_of_the_hull_path_equals_autodiff_of_the_bare_surface(patrol_hull):
+@pytest.mark.parametrize("jac", [jax.jacrev, pytest.param(jax.jacfwd, marks=pytest.mark.slow)],
+                         ids=["rev", "fwd"])
+def test_explicit_jacobian_of_the_hull_path_equals_autodiff_of_the_bare_surface(patrol_hull, jac):
     """With static u knots (a `Hull`) the immersed integrals are differentiated by their
     explicit per-iso-v-curve Jacobian (`_iso_v_static`); the bare surface's path is plain
-    autodiff of the same quadrature. Both modes, every field, with respect to the control
-    points and the draught, agree to rounding."""
+    autodiff of the same quadrature. Every field, with respect to the control points and
+    the draught, agrees to rounding. Reverse mode transposes the same JVP rule that
+    forward mode runs, so forward mode (a second pair of programs) is under ``--slow``."""
     import equinox as eqx
     import jax.numpy as jnp
 
@@ -178,13 +181,12 @@ def test_explicit_jacobian_of_the_hull_path_equals_autodiff_of_the_bare_surface(
         return jnp.stack([getattr(h, n) for n in names])
 
     args = (s.control_points, jnp.asarray(patrol_hull.params.draught, float))
-    for jac in (jax.jacrev, jax.jacfwd):
-        ours = jax.jit(jac(lambda c, d: fields(c, d, static), (0, 1)))(*args)
-        plain = jax.jit(jac(lambda c, d: fields(c, d, None), (0, 1)))(*args)
-        for a, b in zip(ours, plain):
-            a, b = np.asarray(a).reshape(len(names), -1), np.asarray(b).reshape(len(names), -1)
-            tol = 1e-12 * (np.abs(b).max(axis=1, keepdims=True) + 1.0)  # lwl's d-derivative is 0
-            assert np.all(np.abs(a - b) <= tol), names[int(np.argmax(np.abs(a - b).max(1) / tol[:, 0]))]
+    ours = jax.jit(jac(lambda c, d: fields(c, d, static), (0, 1)))(*args)
+    plain = jax.jit(jac(lambda c, d: fields(c, d, None), (0, 1)))(*args)
+    for a, b in zip(ours, plain):
+        a, b = np.asarray(a).reshape(len(names), -1), np.asarray(b).reshape(len(names), -1)
+        tol = 1e-12 * (np.abs(b).max(axis=1, keepdims=True) + 1.0)  # lwl's d-derivative is 0
+        assert np.all(np.abs(a - b) <= tol), names[int(np.argmax(np.abs(a - b).max(1) / tol[:, 0]))]
 
 
 def test_warm_up_compiles_what_a_hull_of_the_options_needs():
