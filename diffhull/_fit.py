@@ -347,49 +347,91 @@ def _step(spline: SpanPolynomials, data: _Anchored, state):
     return z, t, e, blocks, lam, it + 1, small & (state[4] <= 1.0)
 
 
+FIT_ALL_STEPS = 6
+"""Newton systems every station of a batch runs before the stations still running are
+gathered (`_newton`): about the median station's count and a half (4 on both presets)."""
+
+
 def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
-    """Damped Newton (Levenberg–Marquardt) on the joint unknowns ``(z, t)`` from `_start`:
-    ``(H + λD) δ = −½∇E`` with the exact Hessian H (`_local`) and D its Gauss–Newton
-    diagonal, the ``t_k`` eliminated per sample (`_schur_factor`, `_schur_solve`). A step
-    is taken when it does not raise E (beyond rounding), then λ ← λ/10; else, or when the
-    system is not positive definite, the step is refused and λ ← max(10λ, 10⁻²). λ starts
-    at 10⁻⁶. Stops on `FIT_RTOL`, or after ``max_iter`` systems. Returns ``z``, ``t``,
-    whether it converged and the number of systems solved."""
-    state = _initial_state(data, spline, steps)
-    z, t = state[:2]
+    """Damped Newton (Levenberg–Marquardt) on the joint unknowns ``(z, t)`` of a batch of
+    stations (leading axis of ``data``) from `_start`: ``(H + λD) δ = −½∇E`` with the exact
+    Hessian H (`_local`) and D its Gauss–Newton diagonal, the ``t_k`` eliminated per sample
+    (`_schur_factor`, `_schur_solve`). A step is taken when it does not raise E (beyond
+    rounding), then λ ← λ/10; else, or when the system is not positive definite, the step
+    is refused and λ ← max(10λ, 10⁻²). λ starts at 10⁻⁶. Each station stops on `FIT_RTOL`,
+    or after ``max_iter`` systems. Returns ``z``, ``t``, whether each converged and the
+    number of systems each solved.
+
+    Every station runs the same iterations as alone; the batch only decides which run
+    together. All stations take `FIT_ALL_STEPS` systems; then the stations still running
+    are gathered, a quarter of the batch at a time, and run to their end, so that one slow
+    station does not make the whole batch (and, under `jax.vmap`, every design of a sweep)
+    run its iteration count."""
+    state = jax.vmap(lambda d: _initial_state(d, spline, steps))(data)
     if max_iter == 0:
-        return z, t, state[6], state[5]
+        return state[0], state[1], state[6], state[5]
+    step = jax.vmap(lambda d, st: _step(spline, d, st))
 
-    def cond(state):
-        return (~state[6]) & (state[5] < max_iter)
+    def running(st):
+        return (~st[6]) & (st[5] < max_iter)
 
-    z, t, _, _, _, it, done = jax.lax.while_loop(cond, lambda st: _step(spline, data, st), state)
-    return z, t, done, it
+    def advance(d, st):  # one system for each running station; the others keep their state
+        new, run = step(d, st), running(st)
+        return jax.tree_util.tree_map(lambda a, b: jnp.where(run.reshape(run.shape + (1,) * (a.ndim - 1)), a, b),
+                                      new, st)  # fmt: skip
+
+    def finish(d, st):
+        return jax.lax.while_loop(lambda st: jnp.any(running(st)), lambda st: advance(d, st), st)
+
+    n = data.points.shape[0]
+    all_steps = min(FIT_ALL_STEPS, max_iter)
+    state = jax.lax.fori_loop(0, all_steps, lambda _, st: advance(data, st), state)
+    group = max(1, -(-n // 4))
+
+    def next_group(st):
+        idx = jnp.argsort(~running(st), stable=True)[:group]  # the running stations first
+        take = functools.partial(jax.tree_util.tree_map, lambda a: a[idx])
+        done = finish(take(data), take(st))
+        return jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), st, done)
+
+    state = jax.lax.while_loop(lambda st: jnp.any(running(st)), next_group, state)
+    return state[0], state[1], state[6], state[5]
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
-def _anchored_fit(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
-    """The minimiser ``(z, t)`` of the anchored objective (`_newton`), with the convergence
-    flag and the iteration count as floats; differentiated implicitly (below)."""
+def _anchored_fits(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
+    """The minimisers ``(z, t)`` of a batch of stations' anchored objectives (`_newton`),
+    with the convergence flags and iteration counts as floats; differentiated implicitly
+    (below)."""
     z, t, done, it = _newton(spline, max_iter, steps, data)
-    return z, t, jnp.stack([done, it]).astype(z.dtype)
+    return z, t, jnp.stack([done, it], -1).astype(z.dtype)
 
 
-@_anchored_fit.defjvp
-def _anchored_fit_jvp(spline, max_iter, steps, primals, tangents):
-    """The implicit function theorem at the minimiser: ``½∇E(z, t; θ) = 0`` gives
+@_anchored_fits.defjvp
+def _anchored_fits_jvp(spline, max_iter, steps, primals, tangents):
+    """The implicit function theorem at each minimiser: ``½∇E(z, t; θ) = 0`` gives
     ``H (dz, dt) = −∂_θ(½∇E)·dθ`` for the data ``θ`` (samples, tangent directions, anchor
     parameters and weight); one forward-mode pass of `_gradient` in θ and one solve with
     the Schur factor of the exact Hessian at the minimiser. Exact where the fit has
     converged; no derivative passes through the iterations. Linear in ``dθ`` with fixed
     factors, so the reverse pass is the transposed solve."""
     (data,), (d_data,) = primals, tangents
-    z, t, info = _anchored_fit(spline, max_iter, steps, data)
-    _, (h_zz, zk, h_t, *_) = _local(z, t, data, spline)
-    chol = _schur_factor(h_zz, zk, h_t)
-    _, (dg_z, dg_t) = jax.jvp(lambda d: _gradient(z, t, d, spline), (data,), (d_data,))
-    dz, dt = _schur_solve(chol, zk, h_t, -dg_z, -dg_t)
+    z, t, info = _anchored_fits(spline, max_iter, steps, data)
+
+    def tangent(z, t, data, d_data):
+        _, (h_zz, zk, h_t, *_) = _local(z, t, data, spline)
+        chol = _schur_factor(h_zz, zk, h_t)
+        _, (dg_z, dg_t) = jax.jvp(lambda d: _gradient(z, t, d, spline), (data,), (d_data,))
+        return _schur_solve(chol, zk, h_t, -dg_z, -dg_t)
+
+    dz, dt = jax.vmap(tangent)(z, t, data, d_data)
     return (z, t, info), (dz, dt, jnp.zeros_like(info))
+
+
+def _anchored_fit(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
+    """`_anchored_fits` of one station."""
+    one = jax.tree_util.tree_map(lambda a: a[None], data)
+    return jax.tree_util.tree_map(lambda a: a[0], _anchored_fits(spline, max_iter, steps, one))
 
 
 def _station_data(points, d0, d1, straight, anchor: float) -> _Anchored:
@@ -426,23 +468,32 @@ def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: Desi
     Returns the control points, foot-point parameters, distances, a convergence flag and
     the number of Newton systems solved.
     """
-    data = _station_data(points, d0, d1, straight, options.fit_anchor)
-    z, t, info = _anchored_fit(spline, options.fit_iterations, options.projection_steps, data)
-    ctrl = _to_ctrl(z, points[0], points[-1], d0, d1)
-    t = _project(t, points, ctrl, spline, options.projection_steps)
-    (c,) = spline.curve_components(ctrl, t)
-    dist = jnp.sqrt(sum((a - points[:, d]) ** 2 for d, a in enumerate(c)) + 1e-300)
+    one = [jnp.asarray(a)[None] for a in (points, d0, d1, straight)]
+    return [a[0] for a in _fit_batch(*one, spline, options)]
+
+
+def _fit_batch(points, d0, d1, straight, spline: SpanPolynomials, options: DesignOptions):
+    """`fit_station` of a batch of stations (leading axis), fitted together (`_newton`)."""
+    data = jax.vmap(lambda *a: _station_data(*a, options.fit_anchor))(points, d0, d1, straight)
+    z, t, info = _anchored_fits(spline, options.fit_iterations, options.projection_steps, data)
+
+    def finish(z, t, points, d0, d1):
+        ctrl = _to_ctrl(z, points[0], points[-1], d0, d1)
+        t = _project(t, points, ctrl, spline, options.projection_steps)
+        (c,) = spline.curve_components(ctrl, t)
+        return ctrl, t, jnp.sqrt(sum((a - points[:, d]) ** 2 for d, a in enumerate(c)) + 1e-300)
+
+    ctrl, t, dist = jax.vmap(finish)(z, t, points, d0, d1)
     info = jax.lax.stop_gradient(info)
-    return ctrl, t, dist, info[0] > 0, info[1].astype(jnp.int32)
+    return ctrl, t, dist, info[:, 0] > 0, info[:, 1].astype(jnp.int32)
 
 def fit_stations(stations: Stations, options: DesignOptions) -> StationFits:
     """Fit every station with the same degree, control-point count and knots (Sec. 3.4)."""
     degree, n_ctrl = options.fit_degree, options.n_ctrl
     knots = clamped_uniform_knots(n_ctrl, degree)
     spline = SpanPolynomials(knots, degree)
-    fit = jax.vmap(lambda q, a, b, s: fit_station(q, a, b, s, spline, options))
-    ctrl2, t, dist, converged, iterations = fit(
-        stations.points, stations.tangent_keel, stations.tangent_deck, stations.straight
+    ctrl2, t, dist, converged, iterations = _fit_batch(
+        stations.points, stations.tangent_keel, stations.tangent_deck, stations.straight, spline, options
     )
     x = jnp.broadcast_to(stations.x[:, None, None], ctrl2.shape[:2] + (1,))
     ctrl = jnp.concatenate([x, ctrl2], axis=-1)
