@@ -6,10 +6,12 @@ XLA's own count (`compiled.cost_analysis()["flops"]`) of the design program, def
 options. XLA counts a while loop's body once, whatever its trip count, so the fit's
 Newton iterations are counted from two programs: the design with ``fit_iterations=1``
 (every stage, the fit's start and one iteration) and one iteration alone (`_fit._step`,
-vmapped over the design's stations); a design whose stations' fits run N iterations (a
-vmapped batch runs as many as its slowest station needs: the largest of
-``fits.iterations``) is ``F(design, 1) + (N − 1)·F(step)``. The root finders' bounded
-loops are counted once too, so the total is a lower bound. Then, side by side in this
+vmapped over the design's stations). The fit runs every station for
+``_fit.FIT_ALL_STEPS`` systems (or until all have converged), then the stations still
+running a quarter of the stations at a time, each group as long as its slowest
+(`_fit._newton`); from the stations' ``fits.iterations`` that is S station-systems, and
+the design ``F(design, 1) + (S − n)·F(step)/n`` for n stations. The root finders'
+bounded loops are counted once too, so the total is a lower bound. Then, side by side in this
 process: the rate of a 2000 × 2000 float64 matrix product (the most this machine's cores
 do) and of a vmapped batch of designs; and what the count allows at the matrix product's
 rate: the largest possible hulls per second, and the shortest single design.
@@ -62,12 +64,16 @@ def main():
     step = _flops(jax.vmap(lambda d, s: _fit._step(spline, d, s)), data, state)
     f1 = _flops(design_with(1), p)
     iterations = np.asarray(hull.fits.iterations)
-    n_iter = int(iterations.max())
-    per_hull = f1 + (n_iter - 1) * step
+    n = o.n_stations
+    together, group = min(_fit.FIT_ALL_STEPS, int(iterations.max())), max(1, -(-n // 4))
+    late = [int(i) for i in iterations if i > together]  # in station order, as _newton gathers them
+    systems = n * together + sum(group * (max(late[j : j + group]) - together) for j in range(0, len(late), group))
+    per_hull = f1 + (systems - n) * step / n
     print(f"{args.preset}, DesignOptions() defaults: one Newton iteration of the fit {step / 1e6:.3f} Mflop "
-          f"({step / o.n_stations / 1e3:.1f} kflop per station), the design with one iteration "
+          f"({step / n / 1e3:.1f} kflop per station), the design with one iteration "
           f"{f1 / 1e6:.3f} Mflop; iterations per station {np.bincount(iterations).tolist()} (count of "
-          f"stations needing 0, 1, ...); a design ({n_iter} iterations) {per_hull / 1e6:.1f} Mflop")  # fmt: skip
+          f"stations needing 0, 1, ...); a design ({systems} station-systems: {n} stations × {together} "
+          f"together, then groups of {group}) {per_hull / 1e6:.1f} Mflop")  # fmt: skip
 
     a = jnp.ones((2000, 2000))
     matmul = jax.jit(lambda a: a @ a)
