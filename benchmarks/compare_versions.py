@@ -46,7 +46,8 @@ def _cases(dh, batch_size: int, curves: str = "paper"):
     fit_mod = importlib.import_module(dh.__name__ + "._fit")
     design_fn = importlib.import_module(dh.__name__ + "._design")._design
     bs = importlib.import_module(dh.__name__ + "._bspline")
-    p, o = dh.presets.sailing_ship(), dh.DesignOptions(curves=curves)
+    p = dh.presets.sailing_ship()
+    o = dh.DesignOptions() if curves == "paper" else dh.DesignOptions(curves=curves)  # revisions before fair curves
     batch = copies(p, batch_size)
     st = copies(dh.design(p, o).stations, batch_size)
     span = bs.SpanPolynomials(bs.clamped_uniform_knots(o.n_ctrl, o.fit_degree), o.fit_degree)
