@@ -1,9 +1,10 @@
 """Where a vmapped stage spends its time, operation by operation (XLA's profiler).
 
-    python benchmarks/profile_ops.py [--stage fit|design] [--batch 100] [--preset sailing_ship]
+    python benchmarks/profile_ops.py [--stage fit|design|hydrostatics] [--batch 100] [--preset sailing_ship]
         [--calls 5] [--top 30]
 
-Runs the jitted, vmapped stage (`profile_stages.py`'s inputs) ``--calls`` times under
+Runs the jitted, vmapped stage (the fit of the preset's stations, the whole design, or the
+hydrostatics of the designed hull at its draught) ``--calls`` times under
 `jax.profiler.trace` and sums each compiled operation's time over the calls. Prints, per
 call, the operations run inside loops (executed more than once per call: a fit's Newton
 iterations) and those run once, then the ``--top`` operations with how often each ran per
@@ -42,7 +43,7 @@ def _op_info(hlo: str) -> dict[str, tuple[str, str]]:
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--stage", choices=("fit", "design"), default="fit")
+    ap.add_argument("--stage", choices=("fit", "design", "hydrostatics"), default="fit")
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--preset", default="sailing_ship")
     ap.add_argument("--calls", type=int, default=5)
@@ -52,9 +53,12 @@ def main():
     if args.stage == "fit":
         x = copies(dh.design(p, o).stations, args.batch)
         f = jax.jit(jax.vmap(lambda s: fit_stations(s, o).control_points))
-    else:
+    elif args.stage == "design":
         x = copies(p, args.batch)
         f = jax.jit(jax.vmap(lambda q: dh.design(q, o, throw=False).surface.control_points))
+    else:
+        x = copies(dh.design(p, o), args.batch)
+        f = jax.jit(jax.vmap(dh.hydrostatics))
     compiled = f.lower(x).compile()
     for _ in range(3):
         jax.block_until_ready(compiled(x))
