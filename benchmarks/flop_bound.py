@@ -65,7 +65,7 @@ def main():
     f1 = _flops(design_with(1), p)
     iterations = np.asarray(hull.fits.iterations)
     n = o.n_stations
-    together, group = min(_fit.FIT_ALL_STEPS, int(iterations.max())), max(1, -(-n // 4))
+    together, group = min(_fit.FIT_ALL_STEPS, int(iterations.max())), _fit._late_group(n)
     late = [int(i) for i in iterations if i > together]  # in station order, as _newton gathers them
     systems = n * together + sum(group * (max(late[j : j + group]) - together) for j in range(0, len(late), group))
     per_hull = f1 + (systems - n) * step / n

@@ -352,6 +352,12 @@ FIT_ALL_STEPS = 6
 gathered (`_newton`): about the median station's count and a half (4 on both presets)."""
 
 
+def _late_group(n: int) -> int:
+    """How many of a batch of ``n`` stations `_newton` runs together after `FIT_ALL_STEPS`:
+    a quarter, rounded up."""
+    return max(1, -(-n // 4))
+
+
 def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
     """Damped Newton (Levenberg–Marquardt) on the joint unknowns ``(z, t)`` of a batch of
     stations (leading axis of ``data``) from `_start`: ``(H + λD) δ = −½∇E`` with the exact
@@ -380,18 +386,19 @@ def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored)
         return jax.tree_util.tree_map(lambda a, b: jnp.where(run.reshape(run.shape + (1,) * (a.ndim - 1)), a, b),
                                       new, st)  # fmt: skip
 
-    def finish(d, st):
-        return jax.lax.while_loop(lambda st: jnp.any(running(st)), lambda st: advance(d, st), st)
+    def run(d, st, bound):  # until no station is running, or the running ones reach ``bound``
+        def going(st):
+            return jnp.any(running(st) & (st[5] < bound))
 
-    n = data.points.shape[0]
-    all_steps = min(FIT_ALL_STEPS, max_iter)
-    state = jax.lax.fori_loop(0, all_steps, lambda _, st: advance(data, st), state)
-    group = max(1, -(-n // 4))
+        return jax.lax.while_loop(going, lambda st: advance(d, st), st)
+
+    state = run(data, state, min(FIT_ALL_STEPS, max_iter))
+    group = _late_group(data.points.shape[0])
 
     def next_group(st):
         idx = jnp.argsort(~running(st), stable=True)[:group]  # the running stations first
         take = functools.partial(jax.tree_util.tree_map, lambda a: a[idx])
-        done = finish(take(data), take(st))
+        done = run(take(data), take(st), max_iter)
         return jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), st, done)
 
     state = jax.lax.while_loop(lambda st: jnp.any(running(st)), next_group, state)
@@ -457,7 +464,7 @@ def fit_station(points, d0, d1, straight, spline: SpanPolynomials, options: Desi
     project-and-refit) has a nearly flat valley along reparameterisations of the curve;
     the second makes the minimiser unique and reached in a few Newton steps (`_newton`, at
     most ``options.fit_iterations``). Derivatives by the implicit function theorem at the
-    minimiser (`_anchored_fit`). The reported parameters and distances are then the true
+    minimiser (`_anchored_fits`). The reported parameters and distances are then the true
     foot points on the fitted curve (``options.projection_steps`` Newton steps on Eq. 20
     from ``t``, `_project`), which the tolerance is checked on.
 
