@@ -76,6 +76,11 @@ def _span_polynomials(knots: tuple, degree: int) -> SpanPolynomials:
     return SpanPolynomials(np.asarray(knots), degree)
 
 
+def span_polynomials(knots: np.ndarray, degree: int) -> SpanPolynomials:
+    """`SpanPolynomials` of a static knot vector, built once per vector and degree."""
+    return _span_polynomials(tuple(float(x) for x in np.asarray(knots, dtype=float)), degree)
+
+
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
 def _static_basis_set(knots: tuple, degree: int, derivs: tuple[int, ...], t) -> tuple[Array, ...]:
     """The basis on static knots from its span polynomials (`SpanPolynomials.basis`),
@@ -266,6 +271,18 @@ class SpanPolynomials:
             tables.append(d.reshape(n_spans * p1, n))
         return list(jnp.split(features @ np.concatenate(tables, axis=1), len(derivs), axis=-1))
 
+    def local_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per knot span ``s = p … n − 1``: the ``w^k`` coefficients ``(n − p, p + 1, p + 1)`` of
+        its ``p + 1`` nonzero functions ``N_{s−p} … N_s`` in the span's ``w``, and ``1/h``
+        (both zero on an empty span)."""
+        p, n = self.degree, self.table.shape[1]
+        tables, inv_h = np.zeros((n - p, p + 1, p + 1)), np.zeros(n - p)
+        for s in range(p, n):
+            if self.knots[s + 1] > self.knots[s]:
+                row = self.row_of_span[s]
+                tables[s - p], inv_h[s - p] = self.table[row, s - p : s + 1], self.inv_width[row]
+        return tables, inv_h
+
     def _derivative_table(self, r: int) -> np.ndarray:
         """``(n_spans, n, max(p + 1 − r, 1))``: the ``w^k`` coefficients of ``N_i^(r)`` in t."""
         n_spans, n, p1 = self.table.shape
@@ -302,9 +319,19 @@ class SpanPolynomials:
         rule on ``w`` (derivative ``r`` carries ``h^−r``). One array per coordinate
         rather than a trailing axis of length ``dim``: XLA's CPU code vectorises the
         sample axis then, some 3× faster for the fit's projections."""
+        return self.evaluate_spans(self.span_coefficients(control_points), t, derivs)
+
+    def span_coefficients(self, control_points: Float[Array, "n dim"]) -> Float[Array, "dim spans p1"]:
+        """The control points folded into each span's polynomial: the ``w^k`` coefficients of
+        each coordinate of ``C = Σ N_i P_i`` on each non-empty span."""
+        return jnp.einsum("sik,id->dsk", self.table, control_points)
+
+    def evaluate_spans(
+        self, span_coeffs: Float[Array, "dim spans p1"], t: Float[ArrayLike, "..."], derivs=(0,)
+    ) -> list[list[Float[Array, "..."]]]:
+        """`curve_components` from `span_coefficients` computed once (e.g. outside a loop)."""
         t = jnp.asarray(t, float)
         row, w, inv_h = self._locate(t)
-        span_coeffs = jnp.einsum("sik,id->dsk", self.table, control_points)  # (dim, spans, p + 1)
         coeffs = [span_coeffs[d][row] for d in range(span_coeffs.shape[0])]  # (..., p + 1) each
         return [[self._horner(c, w, inv_h, r) for c in coeffs] for r in derivs]
 

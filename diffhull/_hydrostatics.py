@@ -18,6 +18,7 @@ from ._bspline import (
     clamped_uniform_knots,
     span_basis,
     span_placement,
+    span_polynomials,
 )
 from ._roots import bracketed_newton
 
@@ -96,9 +97,18 @@ def _monotone_root(coeffs, knots, degree, target, iterations=50):
     tg = jax.lax.stop_gradient(target)
     ks = knots if isinstance(knots, np.ndarray) else jax.lax.stop_gradient(knots)
 
-    def fun(u):
-        b0, b1 = basis_derivatives(ks, degree, u, 1)
-        return b0 @ cs - tg, b1 @ cs
+    if isinstance(ks, np.ndarray):  # static knots: the curve's span polynomials, folded once
+        spline = span_polynomials(ks, degree)
+        span_coeffs = spline.span_coefficients(cs[:, None])
+
+        def fun(u):
+            (z,), (dz,) = spline.evaluate_spans(span_coeffs, u, (0, 1))
+            return z - tg, dz
+    else:
+
+        def fun(u):
+            b0, b1 = basis_derivatives(ks, degree, u, 1)
+            return b0 @ cs - tg, b1 @ cs
 
     u0 = jnp.clip((tg - cs[0]) / (cs[-1] - cs[0]), 0.0, 1.0)
     u = bracketed_newton(fun, u0, iterations)
@@ -238,6 +248,15 @@ def _integrands(pt, p_u, p_v):
     return f, f_p, f_u, f_v
 
 
+def _immersed(pt, p_u, p_v, w):
+    """``Σ w·f`` of `_integrands`' four values, without their derivatives."""
+    (ux, uy, uz), (vx, vy, vz) = (jnp.moveaxis(a, -1, 0) for a in (p_u, p_v))
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    ydn = w * pt[..., 1] * ny
+    size = w * jnp.sqrt(nx**2 + ny**2 + nz**2 + 1e-300)
+    return [jnp.sum(ydn), jnp.sum(pt[..., 0] * ydn), jnp.sum(pt[..., 2] * ydn), jnp.sum(size)]
+
+
 def _cut_point(c, cv, d, knots, degree: int, n_deriv: int = 1):
     """Where the iso-v curve with control points ``c`` (v-derivatives ``cv``) crosses the
     waterplane: ``u*`` with ``z(u*) = d`` (`_monotone_root`), the basis there (derivatives
@@ -263,6 +282,21 @@ def _waterline_integrands(p_w, p_u, p_v, inside):
     return jnp.stack([y * dx, x * y * dx, x**2 * y * dx, y**3 / 3 * dx])
 
 
+def _span_points(c, n_spans: int, degree: int):
+    """``(n_spans, p + 1, ...)``: the control points ``c[s], …, c[s + p]`` of the
+    functions nonzero on each knot span of a clamped vector, by static slices."""
+    return jnp.stack([c[s : s + degree + 1] for s in range(n_spans)])
+
+
+def _combine(b, c_loc):
+    """``Σ_j b[..., j]·c_loc[..., j, :, …]`` (``b`` ``(..., p + 1)``, ``c_loc`` ``(..., p + 1,
+    *point)``), unrolled: the products of a few local basis functions with their control
+    points, which XLA fuses into the consumer rather than running as a batched matrix
+    product of tiny matrices."""
+    k = c_loc.ndim - b.ndim
+    return sum(b[(..., j) + (None,) * k] * c_loc[(..., j) + (slice(None),) * k] for j in range(b.shape[-1]))
+
+
 class _URule(NamedTuple):
     """The u side of the quadrature: knots (NumPy or traced), degree, and ``n`` Gauss–
     Legendre nodes per knot span."""
@@ -285,40 +319,60 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     ``jacobian``, also their derivatives with respect to ``c``, ``cv`` (``(8, n, 3)``
     each) and ``d`` (``(8,)``), the exact derivative of the same quadrature.
 
-    The immersed part is ``0 ≤ u ≤ u*`` with ``z(u*) = d`` (`_monotone_root`); Gauss–
-    Legendre nodes on each knot span truncated at u*. The derivative adds to the direct
+    The immersed part is ``0 ≤ u ≤ u*`` with ``z(u*) = d`` (`_monotone_root`): Gauss–
+    Legendre nodes on each knot span below the one u* lies in (fixed nodes, the same for
+    every curve) and on that span truncated at u*. The derivative adds to the direct
     terms ``Σ w·(f_S·N_i + f_{S_u}·N_i′)`` those of u*: ``∂u*/∂c_{i,z} = −N_i(u*)/z_u``,
     ``∂u*/∂d = 1/z_u``, which move the nodes and weights of the span that u* cuts."""
     ku, pu, (ua, ub), (g, gw) = rule.knots, rule.degree, rule.spans(), rule.nodes()
     us, (b0, b1, b2), p_w, p_u, p_v, inside = _cut_point(c, cv, d, ku, pu, 2)
     wl = _waterline_integrands(p_w, p_u, p_v, inside)
-    half = 0.5 * (jnp.clip(us, ua, ub) - ua)  # (n_spans,)
-    u = (ua + half)[:, None] + half[:, None] * g[None]  # (n_spans, n_u)
-    w = half[:, None] * gw[None]
-    # on each span only its p + 1 basis functions and control points
-    n_spans, n_u = u.shape
+    # the whole spans below u*: fixed nodes, and on each only its p + 1 basis functions
+    n_spans, n_u = ua.shape[0], g.shape[0]
+    u = (0.5 * (ua + ub))[:, None] + (0.5 * (ub - ua))[:, None] * g[None]  # (n_spans, n_u)
+    w = jnp.where(ub <= us, 0.5 * (ub - ua), 0.0)[:, None] * gw[None]
     span = np.repeat(np.arange(pu, pu + n_spans), n_u)
     loc0, loc1 = (b.reshape(n_spans, n_u, -1) for b in span_basis(ku, pu, span, u.ravel()))
-    place = span_placement(np.arange(pu, pu + n_spans), pu, c.shape[0])  # (n_spans, p + 1, n)
-    c_loc, cv_loc = (jnp.einsum("sji,ik->sjk", place, a) for a in (c, cv))
-    pt, pu_, pv_ = (jnp.einsum("sgj,sjk->sgk", b, a) for b, a in ((loc0, c_loc), (loc1, c_loc), (loc0, cv_loc)))
-    f, f_p, f_u, f_v = _integrands(pt, pu_, pv_)
-    values = jnp.concatenate([jnp.einsum("sg,sgo->o", w, f), wl])
+    c_loc, cv_loc = (_span_points(a, n_spans, pu) for a in (c, cv))
+    pt, pu_, pv_ = (_combine(b, a[:, None]) for b, a in ((loc0, c_loc), (loc1, c_loc), (loc0, cv_loc)))
+    # the span u* lies in (none when u* = 1), from its left end to u*
+    cut = (ua <= us) & (us < ub)
+    ua_cut = jnp.sum(jnp.where(cut, ua, 0.0))
+    half = jnp.sum(jnp.where(cut, 0.5 * (us - ua), 0.0))
+    u_cut, w_cut = ua_cut + half * (1 + g), half * gw
+    if isinstance(ku, np.ndarray):  # static knots: the cut span's own p + 1 polynomials
+        tab, inv_h = span_polynomials(ku, pu).local_tables()
+        sel = cut[:, None, None]
+        t_cut, c_cut, cv_cut = (jnp.sum(jnp.where(sel, a, 0.0), 0) for a in (tab, c_loc, cv_loc))
+        h_inv = jnp.sum(jnp.where(cut, inv_h, 0.0))
+        x = half * (1 + g) * h_inv  # (n_u,): the cut nodes in the span's local coordinate
+        powers = jnp.stack([x**m for m in range(pu + 1)], -1)
+        slopes = jnp.stack([m * x ** (m - 1) * h_inv if m else jnp.zeros_like(x) for m in range(pu + 1)], -1)
+        l0, l1 = powers @ t_cut.T, slopes @ t_cut.T  # (n_u, p + 1)
+        p, p_s, q = (_combine(b, a[None]) for b, a in ((l0, c_cut), (l1, c_cut), (l0, cv_cut)))
+    else:
+        n0, n1, _ = basis_derivatives(ku, pu, u_cut, 2)
+        p, p_s, q = n0 @ c, n1 @ c, n0 @ cv
     if not jacobian:
-        return values
+        values = [a + b for a, b in zip(_immersed(pt, pu_, pv_, w), _immersed(p, p_s, q, w_cut))]
+        return jnp.concatenate([jnp.stack(values), wl])
+    f, f_p, f_u, f_v = _integrands(pt, pu_, pv_)
+    f_cut, g_p, g_u, g_v = _integrands(p, p_s, q)
+    values = jnp.concatenate([jnp.sum(w[..., None] * f, (0, 1)) + w_cut @ f_cut, wl])
     # ∂/∂u* of the quadrature: only the span that u* cuts moves (its nodes and weights)
-    cut = (us > ua) & (us < ub)  # one span, or none where u* is an end or a knot
-    u_cut, w_cut, f_cut = (jnp.einsum("s,s...->...", cut.astype(u.dtype), a) for a in (u, w, f))
     n0, n1, n2 = basis_derivatives(ku, pu, u_cut, 2)
-    p, p_s, p_ss, q_s = n0 @ c, n1 @ c, n2 @ c, n1 @ cv
-    _, g_p, g_u, g_v = _integrands(p, p_s, n0 @ cv)
+    p_ss, q_s = n2 @ c, n1 @ cv
     f_s = jnp.einsum("gok,gk->go", g_p, p_s) + jnp.einsum("gok,gk->go", g_u, p_ss) + jnp.einsum("gok,gk->go", g_v, q_s)
     quad_us = 0.5 * ((1 + g) * w_cut) @ f_s + 0.5 * gw @ f_cut
     # the direct terms
+    place = span_placement(np.arange(pu, pu + n_spans), pu, c.shape[0])  # (n_spans, p + 1, n)
     a, b = (w[..., None, None] * x for x in (f_p, f_u))  # (n_spans, n_u, 4, 3)
     local_c = jnp.einsum("sgok,sgj->sokj", a, loc0) + jnp.einsum("sgok,sgj->sokj", b, loc1)
     local_cv = jnp.einsum("sgok,sgj->sokj", w[..., None, None] * f_v, loc0)
     quad_c, quad_cv = (jnp.einsum("sokj,sji->oik", x, place) for x in (local_c, local_cv))
+    a, b = (w_cut[:, None, None] * x for x in (g_p, g_u))  # (n_u, 4, 3)
+    quad_c += jnp.einsum("gok,gi->oik", a, n0) + jnp.einsum("gok,gi->oik", b, n1)
+    quad_cv += jnp.einsum("gok,gi->oik", w_cut[:, None, None] * g_v, n0)
     # the waterplane integrands through the cut point and its tangents there
     h_p, h_u, h_v = jax.jacfwd(_waterline_integrands, (0, 1, 2))(p_w, p_u, p_v, inside)
     wl_us = h_p @ p_u + h_u @ (b2 @ c) + h_v @ (b1 @ cv)
@@ -332,6 +386,17 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     return values, d_c, d_cv, d_us * inv
 
 
+CURVES_PER_CHUNK = 48
+"""`hydrostatics` evaluates `_iso_v` on this many iso-v curves at a time (vectorised within a
+chunk, a loop over chunks), so that the quadrature's intermediates, times any batch of
+designs it is vmapped over, stay small enough for the cache."""
+
+
+def _over_curves(fn, c, cv):
+    """``jax.vmap(fn)(c, cv)`` over the leading axis, `CURVES_PER_CHUNK` curves at a time."""
+    return jax.lax.map(lambda x: fn(*x), (c, cv), batch_size=CURVES_PER_CHUNK)
+
+
 @functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
 def _iso_v_static(c, cv, d, key: tuple):
     """`_iso_v` over a batch of iso-v curves ``(n_q, n, 3)`` for the static u rule
@@ -339,7 +404,7 @@ def _iso_v_static(c, cv, d, key: tuple):
     is one contraction with the per-curve Jacobians, so a reverse-mode Jacobian of many
     outputs costs one Jacobian evaluation, not a reverse pass each."""
     rule = _URule(np.asarray(key[0]), *key[1:])
-    return jax.vmap(lambda a, b: _iso_v(a, b, d, rule))(c, cv)
+    return _over_curves(lambda a, b: _iso_v(a, b, d, rule), c, cv)
 
 
 @_iso_v_static.defjvp
@@ -347,7 +412,7 @@ def _iso_v_static_jvp(key, primals, tangents):
     rule = _URule(np.asarray(key[0]), *key[1:])
     c, cv, d = primals
     dc, dcv, dd = tangents
-    values, j_c, j_cv, j_d = jax.vmap(lambda a, b: _iso_v(a, b, d, rule, jacobian=True))(c, cv)
+    values, j_c, j_cv, j_d = _over_curves(lambda a, b: _iso_v(a, b, d, rule, jacobian=True), c, cv)
     tangent = jnp.einsum("voik,vik->vo", j_c, dc) + jnp.einsum("voik,vik->vo", j_cv, dcv) + j_d * dd
     return values, tangent
 
@@ -380,7 +445,7 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
     if u_knots is not None:  # static u knots: the explicit Jacobian
         acc = _iso_v_static(c_q, cv_q, d, (tuple(u_knots), pu, n_u))
     else:
-        acc = jax.vmap(lambda a, b: _iso_v(a, b, d, _URule(ku, pu, n_u)))(c_q, cv_q)
+        acc = _over_curves(lambda a, b: _iso_v(a, b, d, _URule(ku, pu, n_u)), c_q, cv_q)
     acc = acc * vw[:, None]
     vol, mx, mz, wet, a_w, m_w, i_w, it_w = jnp.sum(acc, axis=0)
     volume = 2 * vol

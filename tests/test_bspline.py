@@ -145,6 +145,31 @@ def test_span_polynomials_match_scipy_curve_and_derivatives(knots, degree):
         np.testing.assert_allclose(np.asarray(got[r]), want, rtol=0, atol=1e-12 * scale)
 
 
+@pytest.mark.parametrize(
+    "knots, degree",
+    [
+        (clamped_uniform_knots(9, 3), 3),
+        (np.array([0, 0, 0, 0.2, 0.2, 0.5, 1, 1, 1.0]), 2),  # a double interior knot: an empty span
+    ],
+)
+def test_local_tables_are_each_spans_nonzero_functions(knots, degree):
+    """`SpanPolynomials.local_tables` (the hydrostatics' cut span) against SciPy: on each
+    non-empty span s, the polynomials in w = (u − u_s)/h are N_{s−p} … N_s; zeros on an
+    empty span."""
+    tables, inv_h = SpanPolynomials(knots, degree).local_tables()
+    n = len(knots) - degree - 1
+    assert tables.shape == (n - degree, degree + 1, degree + 1)
+    for s in range(degree, n):
+        if knots[s + 1] == knots[s]:
+            assert not tables[s - degree].any() and inv_h[s - degree] == 0
+            continue
+        u = np.linspace(knots[s], knots[s + 1], 7)
+        w = (u - knots[s]) * inv_h[s - degree]
+        got = np.polynomial.polynomial.polyval(w, tables[s - degree].T)  # (p + 1, 7)
+        want = [BSpline(knots, np.eye(n)[i], degree)(u) for i in range(s - degree, s + 1)]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+
+
 def test_surface_points_equals_evaluate_with_derivatives_and_ends():
     """The eager NumPy evaluator used by exports and plots against the jnp surface."""
     from diffhull._bspline import surface_points
