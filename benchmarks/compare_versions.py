@@ -8,7 +8,7 @@ package ``diffhull_base`` (the package imports itself relatively), so both versi
 the same process, interleaved round by round: a slow spell of the machine hits both.
 Timed on the sailing ship, default options (``--curves fair``: the fair curves): the fit
 stage and the gradient of its control points (batch of stations), a single design and a
-vmapped batch, hydrostatics forward, one reverse-mode gradient, the jacrev of 10 fields,
+vmapped batch, a vmapped batch of designs with their hydrostatics, hydrostatics forward, one reverse-mode gradient, the jacrev of 10 fields,
 and Michell's wave resistance of a design with its gradient; on the Wigley hull,
 Michell's 21-speed curve, one speed and its gradient (the curve's "max rel. diff" is the
 default quadrature's error against the base's values). Prints the best time of each and
@@ -69,6 +69,7 @@ def _cases(dh, batch_size: int, curves: str = "paper"):
         f"fit gradient ({batch_size} hulls)": (jax.jit(jax.grad(lambda q: jnp.sum(fit(q, *args[1:]) ** 2))), args[:1]),
         "design, one": (jax.jit(lambda q: design_fn(q, o).surface.control_points), (p,)),
         f"design, vmap {batch_size}": (jax.jit(jax.vmap(lambda q: design_fn(q, o).surface.control_points)), (batch,)),
+        f"design + hydrostatics, vmap {batch_size}": (jax.jit(jax.vmap(hyd)), (batch,)),
         "hydrostatics forward": (jax.jit(hyd), (p,)),
         "grad of displacement": (jax.jit(jax.grad(lambda q: hyd(q)[0])), (p,)),
         "jacrev of 10 fields": (jax.jit(jax.jacrev(hyd)), (p,)),

@@ -1,10 +1,11 @@
 """Where a vmapped stage spends its time, operation by operation (XLA's profiler).
 
-    python benchmarks/profile_ops.py [--stage fit|design|hydrostatics] [--batch 100] [--preset sailing_ship]
+    python benchmarks/profile_ops.py [--stage fit|design|hydrostatics|jacrev] [--batch 100] [--preset sailing_ship]
         [--calls 5] [--top 30]
 
 Runs the jitted, vmapped stage (the fit of the preset's stations, the whole design, or the
-hydrostatics of the designed hull at its draught) ``--calls`` times under
+hydrostatics of the designed hull at its draught; ``jacrev``: the reverse-mode Jacobian of
+ten hydrostatics fields of one design, as in `run.py`, not vmapped) ``--calls`` times under
 `jax.profiler.trace` and sums each compiled operation's time over the calls. Prints, per
 call, the operations run inside loops (executed more than once per call: a fit's Newton
 iterations) and those run once, then the ``--top`` operations with how often each ran per
@@ -24,6 +25,7 @@ import re
 import tempfile
 
 import jax
+import jax.numpy as jnp
 from _timing import copies
 
 import diffhull as dh
@@ -43,7 +45,7 @@ def _op_info(hlo: str) -> dict[str, tuple[str, str]]:
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--stage", choices=("fit", "design", "hydrostatics"), default="fit")
+    ap.add_argument("--stage", choices=("fit", "design", "hydrostatics", "jacrev"), default="fit")
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--preset", default="sailing_ship")
     ap.add_argument("--calls", type=int, default=5)
@@ -56,9 +58,17 @@ def main():
     elif args.stage == "design":
         x = copies(p, args.batch)
         f = jax.jit(jax.vmap(lambda q: dh.design(q, o, throw=False).surface.control_points))
-    else:
+    elif args.stage == "hydrostatics":
         x = copies(dh.design(p, o), args.batch)
         f = jax.jit(jax.vmap(dh.hydrostatics))
+    else:
+        fields = ("displacement", "lcb", "awp", "lcf", "vcb", "kmt", "wetted_area", "cb", "cp", "cm")
+
+        def vec(q):
+            h = dh.hydrostatics(dh.design(q, o, throw=False))
+            return jnp.stack([getattr(h, name) for name in fields])
+
+        x, f = p, jax.jit(jax.jacrev(vec))
     compiled = f.lower(x).compile()
     for _ in range(3):
         jax.block_until_ready(compiled(x))
