@@ -340,7 +340,10 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     ua_cut = jnp.sum(jnp.where(cut, ua, 0.0))
     half = jnp.sum(jnp.where(cut, 0.5 * (us - ua), 0.0))
     u_cut, w_cut = ua_cut + half * (1 + g), half * gw
-    if isinstance(ku, np.ndarray):  # static knots: the cut span's own p + 1 polynomials
+    if jacobian or not isinstance(ku, np.ndarray):
+        n0, n1, n2 = basis_derivatives(ku, pu, u_cut, 2)
+        p, p_s, q = n0 @ c, n1 @ c, n0 @ cv
+    else:  # the forward on static knots: the cut span's own p + 1 polynomials
         tab, inv_h = span_polynomials(ku, pu).local_tables()
         sel = cut[:, None, None]
         t_cut, c_cut, cv_cut = (jnp.sum(jnp.where(sel, a, 0.0), 0) for a in (tab, c_loc, cv_loc))
@@ -350,9 +353,6 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
         slopes = jnp.stack([m * x ** (m - 1) * h_inv if m else jnp.zeros_like(x) for m in range(pu + 1)], -1)
         l0, l1 = powers @ t_cut.T, slopes @ t_cut.T  # (n_u, p + 1)
         p, p_s, q = (_combine(b, a[None]) for b, a in ((l0, c_cut), (l1, c_cut), (l0, cv_cut)))
-    else:
-        n0, n1, _ = basis_derivatives(ku, pu, u_cut, 2)
-        p, p_s, q = n0 @ c, n1 @ c, n0 @ cv
     if not jacobian:
         values = [a + b for a, b in zip(_immersed(pt, pu_, pv_, w), _immersed(p, p_s, q, w_cut))]
         return jnp.concatenate([jnp.stack(values), wl])
@@ -360,7 +360,6 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     f_cut, g_p, g_u, g_v = _integrands(p, p_s, q)
     values = jnp.concatenate([jnp.sum(w[..., None] * f, (0, 1)) + w_cut @ f_cut, wl])
     # ∂/∂u* of the quadrature: only the span that u* cuts moves (its nodes and weights)
-    n0, n1, n2 = basis_derivatives(ku, pu, u_cut, 2)
     p_ss, q_s = n2 @ c, n1 @ cv
     f_s = jnp.einsum("gok,gk->go", g_p, p_s) + jnp.einsum("gok,gk->go", g_u, p_ss) + jnp.einsum("gok,gk->go", g_v, q_s)
     quad_us = 0.5 * ((1 + g) * w_cut) @ f_s + 0.5 * gw @ f_cut
