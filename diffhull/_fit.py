@@ -435,12 +435,6 @@ def _anchored_fits_jvp(spline, max_iter, steps, primals, tangents):
     return (z, t, info), (dz, dt, jnp.zeros_like(info))
 
 
-def _anchored_fit(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
-    """`_anchored_fits` of one station."""
-    one = jax.tree_util.tree_map(lambda a: a[None], data)
-    return jax.tree_util.tree_map(lambda a: a[0], _anchored_fits(spline, max_iter, steps, one))
-
-
 def _station_data(points, d0, d1, straight, anchor: float) -> _Anchored:
     """The anchored objective of one station (`fit_station`): anchors ``s`` centripetal
     (chord length if ``straight``), ``μ = (anchor·L)²`` with ``L`` the sample polygon's

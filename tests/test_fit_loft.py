@@ -303,7 +303,7 @@ def test_anchored_fit_is_the_minimiser_scipy_finds():
     from scipy.optimize import least_squares
 
     from diffhull._bspline import SpanPolynomials
-    from diffhull._fit import _Anchored, _anchored_fit, centripetal
+    from diffhull._fit import _Anchored, _anchored_fits, centripetal
 
     opts = dh.DesignOptions(n_ctrl=8)
     pts, d0, d1 = _station_case()
@@ -330,9 +330,9 @@ def test_anchored_fit_is_the_minimiser_scipy_finds():
     sol = least_squares(residual, start, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
     np.testing.assert_allclose(unpack(sol.x)[0], c0, rtol=0, atol=1e-6)
     # gradient of E at our (z, t): E's derivatives by SciPy's B-spline (and derivative) evaluation
-    data = _Anchored(pts, d0, d1, jnp.asarray(s), jnp.asarray(mu), jnp.asarray(1.0))
-    _, t_ours, _ = jax.jit(lambda d: _anchored_fit(SpanPolynomials(knots, 3), opts.fit_iterations,
-                                                   opts.projection_steps, d))(data)
+    data = _Anchored(*(jnp.asarray(a)[None] for a in (pts, d0, d1, s, mu, 1.0)))  # a batch of one station
+    _, (t_ours,), _ = jax.jit(lambda d: _anchored_fits(SpanPolynomials(knots, 3), opts.fit_iterations,
+                                                       opts.projection_steps, d))(data)
     x = np.concatenate([[alpha, gamma], c0[2:-2].ravel(), np.asarray(t_ours)[1:-1]])
     c, t = unpack(x)
     r = BSpline(knots, c, 3)(t) - p
@@ -346,7 +346,7 @@ def test_anchored_fit_is_the_minimiser_scipy_finds():
 
 @pytest.mark.parametrize("n_ctrl", [6, 9])
 def test_anchored_fit_derivative_matches_finite_differences(n_ctrl):
-    """The fit's derivative (implicit function theorem at the minimiser, `_fit._anchored_fit`,
+    """The fit's derivative (implicit function theorem at the minimiser, `_fit._anchored_fits`,
     then the foot points' implicit derivative) against central differences of converged fits,
     in a random direction of (samples, d0, d1) at once, for the control points and the
     distances; the reverse mode against the forward: ⟨c, J v⟩ = ⟨Jᵀc, v⟩."""
