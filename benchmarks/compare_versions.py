@@ -8,8 +8,9 @@ package ``diffhull_base`` (the package imports itself relatively), so both versi
 the same process, interleaved round by round: a slow spell of the machine hits both.
 Timed on the sailing ship, default options (``--curves fair``: the fair curves): the fit
 stage and the gradient of its control points (batch of stations), a single design and a
-vmapped batch, a vmapped batch of designs with their hydrostatics, hydrostatics forward, one reverse-mode gradient, the jacrev of 10 fields,
-and Michell's wave resistance of a design with its gradient; on the Wigley hull,
+vmapped batch, a vmapped batch of designs with their hydrostatics, hydrostatics forward,
+one reverse-mode gradient, the jacrev of 10 fields, and Michell's wave resistance of a
+design with its gradient; on the Wigley hull,
 Michell's 21-speed curve, one speed and its gradient (the curve's "max rel. diff" is the
 default quadrature's error against the base's values). Prints the best time of each and
 the ratio base ÷ new, then the largest relative difference of the results. ``--only``

@@ -62,11 +62,11 @@ def main():
         x = copies(dh.design(p, o), args.batch)
         f = jax.jit(jax.vmap(dh.hydrostatics))
     else:
-        fields = ("displacement", "lcb", "awp", "lcf", "vcb", "kmt", "wetted_area", "cb", "cp", "cm")
+        from run import FIELDS
 
         def vec(q):
             h = dh.hydrostatics(dh.design(q, o, throw=False))
-            return jnp.stack([getattr(h, name) for name in fields])
+            return jnp.stack([getattr(h, name) for name in FIELDS])
 
         x, f = p, jax.jit(jax.jacrev(vec))
     compiled = f.lower(x).compile()
