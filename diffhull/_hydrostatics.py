@@ -88,11 +88,9 @@ def _inside(coeffs, target):
     return (target > coeffs[0]) & (target < coeffs[-1])
 
 
-def _monotone_root(coeffs, knots, degree, target, iterations=50):
-    """u in [0, 1] with Σ N_i(u) c_i = target for increasing c (clipped at the ends).
-
-    Safeguarded Newton (`bracketed_newton`), then one Newton step from the gradient-
-    stopped root for the implicit-function derivative."""
+def _bracketed_root(coeffs, knots, degree, target, iterations=50):
+    """`_monotone_root` before its last step: the gradient-stopped root of safeguarded Newton
+    (`bracketed_newton`)."""
     cs = jax.lax.stop_gradient(coeffs)
     tg = jax.lax.stop_gradient(target)
     ks = knots if isinstance(knots, np.ndarray) else jax.lax.stop_gradient(knots)
@@ -111,11 +109,25 @@ def _monotone_root(coeffs, knots, degree, target, iterations=50):
             return b0 @ cs - tg, b1 @ cs
 
     u0 = jnp.clip((tg - cs[0]) / (cs[-1] - cs[0]), 0.0, 1.0)
-    u = bracketed_newton(fun, u0, iterations)
+    return bracketed_newton(fun, u0, iterations)
+
+
+def _monotone_root(coeffs, knots, degree, target, root=None):
+    """u in [0, 1] with Σ N_i(u) c_i = target for increasing c (clipped at the ends).
+
+    Safeguarded Newton (`_bracketed_root`, or its result ``root`` if given), then one Newton
+    step from the gradient-stopped root for the implicit-function derivative."""
+    u = _bracketed_root(coeffs, knots, degree, target) if root is None else root
     inside = _inside(coeffs, target)
     d = basis(knots, degree, u, 1) @ coeffs
     step = (basis(knots, degree, u) @ coeffs - target) / jnp.where(inside & (d > 0), d, 1.0)
     return jnp.where(inside, u - step, u)
+
+
+def _roots(c, d, knots, degree: int):
+    """`_bracketed_root` of every iso-v curve ``c`` ``(n_q, n, 3)``'s z at the draught ``d``,
+    in one loop."""
+    return jax.vmap(lambda a: _bracketed_root(a[:, 2], knots, degree, d))(c)
 
 
 def _span_rule(knots: Array, degree: int, n: int):
@@ -227,42 +239,37 @@ def surface_draught_and_knots(surface_or_hull, draught, func: str):
 
 
 def _integrands(pt, p_u, p_v):
-    """The immersed-surface integrands ``(y·N_y, x·y·N_y, z·y·N_y, |N|)`` at points
-    ``pt`` with tangents ``p_u``, ``p_v`` (``N = S_u × S_v``, trailing axis 3), and their
-    partial derivatives with respect to ``pt``, ``p_u`` and ``p_v`` (each ``(..., 4, 3)``)."""
-    x, y, z = pt[..., 0], pt[..., 1], pt[..., 2]
-    nrm = jnp.cross(p_u, p_v)
-    n_y = nrm[..., 1]
-    ydn = y * n_y
-    size = jnp.sqrt(jnp.sum(nrm**2, -1) + 1e-300)
-    f = jnp.stack([ydn, x * ydn, z * ydn, size], -1)
-    zero = jnp.zeros_like(y)
-    dny_du = jnp.stack([-p_v[..., 2], zero, p_v[..., 0]], -1)  # ∂N_y/∂S_u
-    dny_dv = jnp.stack([p_u[..., 2], zero, -p_u[..., 0]], -1)  # ∂N_y/∂S_v
-    unit = nrm / size[..., None]
-    f_p = jnp.stack([jnp.stack([zero, n_y, zero], -1), jnp.stack([ydn, x * n_y, zero], -1),
-                     jnp.stack([zero, z * n_y, ydn], -1), jnp.zeros_like(pt)], -2)  # fmt: skip
-    moments = jnp.stack([y, x * y, z * y], -1)[..., None]
-    f_u = jnp.concatenate([moments * dny_du[..., None, :], jnp.cross(p_v, unit)[..., None, :]], -2)
-    f_v = jnp.concatenate([moments * dny_dv[..., None, :], jnp.cross(unit, p_u)[..., None, :]], -2)
-    return f, f_p, f_u, f_v
+    """The immersed-surface integrands ``f = (y·N_y, x·y·N_y, z·y·N_y, |N|)`` at points with
+    coordinates ``pt = (x, y, z)`` and tangents ``p_u``, ``p_v`` (each a triple of arrays of
+    one shape; ``N = S_u × S_v``), and their nonzero partial derivatives: ``{(o, a, k):
+    ∂f_o/∂a_k}`` for ``a`` in ``"puv"`` (``pt``, ``p_u``, ``p_v``)."""
+    (x, y, z), (ux, uy, uz), (vx, vy, vz) = pt, p_u, p_v
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    size = jnp.sqrt(nx**2 + ny**2 + nz**2 + 1e-300)
+    ydn = y * ny
+    ex, ey, ez = nx / size, ny / size, nz / size
+    d = {(0, "p", 1): ny, (1, "p", 0): ydn, (1, "p", 1): x * ny, (2, "p", 1): z * ny, (2, "p", 2): ydn}
+    for o, m in enumerate((y, x * y, z * y)):  # ∂N_y/∂S_u = (−v_z, 0, v_x), ∂N_y/∂S_v = (u_z, 0, −u_x)
+        d |= {(o, "u", 0): -m * vz, (o, "u", 2): m * vx, (o, "v", 0): m * uz, (o, "v", 2): -m * ux}
+    # ∂|N|/∂S_u = S_v × N/|N|, ∂|N|/∂S_v = N/|N| × S_u
+    d |= {(3, "u", 0): vy * ez - vz * ey, (3, "u", 1): vz * ex - vx * ez, (3, "u", 2): vx * ey - vy * ex}
+    d |= {(3, "v", 0): ey * uz - ez * uy, (3, "v", 1): ez * ux - ex * uz, (3, "v", 2): ex * uy - ey * ux}
+    return [ydn, x * ydn, z * ydn, size], d
 
 
 def _immersed(pt, p_u, p_v, w):
-    """``Σ w·f`` of `_integrands`' four values, without their derivatives."""
-    (ux, uy, uz), (vx, vy, vz) = (jnp.moveaxis(a, -1, 0) for a in (p_u, p_v))
-    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-    ydn = w * pt[..., 1] * ny
-    size = w * jnp.sqrt(nx**2 + ny**2 + nz**2 + 1e-300)
-    return [jnp.sum(ydn), jnp.sum(pt[..., 0] * ydn), jnp.sum(pt[..., 2] * ydn), jnp.sum(size)]
+    """``Σ w·f`` of `_integrands`' four values (arrays with trailing axis 3), without their
+    derivatives."""
+    f, _ = _integrands(*(tuple(jnp.moveaxis(a, -1, 0)) for a in (pt, p_u, p_v)))
+    return [jnp.sum(w * a) for a in f]
 
 
-def _cut_point(c, cv, d, knots, degree: int, n_deriv: int = 1):
+def _cut_point(c, cv, d, knots, degree: int, n_deriv: int = 1, root=None):
     """Where the iso-v curve with control points ``c`` (v-derivatives ``cv``) crosses the
-    waterplane: ``u*`` with ``z(u*) = d`` (`_monotone_root`), the basis there (derivatives
-    0 … ``n_deriv``), ``S``, ``S_u``, ``S_v`` and whether u* is an inner root with
-    ``z_u > 0``."""
-    us = _monotone_root(c[:, 2], knots, degree, d)
+    waterplane: ``u*`` with ``z(u*) = d`` (`_monotone_root`, from ``root`` if given), the
+    basis there (derivatives 0 … ``n_deriv``), ``S``, ``S_u``, ``S_v`` and whether u* is an
+    inner root with ``z_u > 0``."""
+    us = _monotone_root(c[:, 2], knots, degree, d, root)
     b = basis_derivatives(knots, degree, us, n_deriv)
     p, p_u, p_v = b[0] @ c, b[1] @ c, b[0] @ cv
     return us, b, p, p_u, p_v, _inside(c[:, 2], d) & (p_u[2] > 0)
@@ -313,11 +320,12 @@ class _URule(NamedTuple):
         return self.knots[self.degree : n], self.knots[self.degree + 1 : n + 1]
 
 
-def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
-    """Per iso-v curve (control points ``c``, their v-derivatives ``cv``): the immersed
-    integrals in u of `_integrands` and the waterplane integrands (8 values); with
-    ``jacobian``, also their derivatives with respect to ``c``, ``cv`` (``(8, n, 3)``
-    each) and ``d`` (``(8,)``), the exact derivative of the same quadrature.
+def _iso_v(c, cv, root, d, rule: _URule, jacobian: bool = False):
+    """Per iso-v curve (control points ``c``, their v-derivatives ``cv``, `_roots`' ``root``
+    of its waterplane crossing): the immersed integrals in u of `_integrands` and the
+    waterplane integrands (8 values); with ``jacobian``, also their derivatives with
+    respect to ``c``, ``cv`` (``(8, 3, n)`` each) and ``d`` (``(8,)``), the exact
+    derivative of the same quadrature.
 
     The immersed part is ``0 ≤ u ≤ u*`` with ``z(u*) = d`` (`_monotone_root`): Gauss–
     Legendre nodes on each knot span below the one u* lies in (fixed nodes, the same for
@@ -325,7 +333,7 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     terms ``Σ w·(f_S·N_i + f_{S_u}·N_i′)`` those of u*: ``∂u*/∂c_{i,z} = −N_i(u*)/z_u``,
     ``∂u*/∂d = 1/z_u``, which move the nodes and weights of the span that u* cuts."""
     ku, pu, (ua, ub), (g, gw) = rule.knots, rule.degree, rule.spans(), rule.nodes()
-    us, (b0, b1, b2), p_w, p_u, p_v, inside = _cut_point(c, cv, d, ku, pu, 2)
+    us, (b0, b1, b2), p_w, p_u, p_v, inside = _cut_point(c, cv, d, ku, pu, 2, root)
     wl = _waterline_integrands(p_w, p_u, p_v, inside)
     # the whole spans below u*: fixed nodes, and on each only its p + 1 basis functions
     n_spans, n_u = ua.shape[0], g.shape[0]
@@ -356,32 +364,34 @@ def _iso_v(c, cv, d, rule: _URule, jacobian: bool = False):
     if not jacobian:
         values = [a + b for a, b in zip(_immersed(pt, pu_, pv_, w), _immersed(p, p_s, q, w_cut))]
         return jnp.concatenate([jnp.stack(values), wl])
-    f, f_p, f_u, f_v = _integrands(pt, pu_, pv_)
-    f_cut, g_p, g_u, g_v = _integrands(p, p_s, q)
-    values = jnp.concatenate([jnp.sum(w[..., None] * f, (0, 1)) + w_cut @ f_cut, wl])
+    comps = [tuple(jnp.moveaxis(v, -1, 0)) for v in (pt, pu_, pv_, p, p_s, q)]
+    f, df = _integrands(*comps[:3])
+    f_cut, dg = _integrands(*comps[3:])
+    values = jnp.concatenate([jnp.stack([jnp.sum(w * a) + w_cut @ b for a, b in zip(f, f_cut)]), wl])
     # ∂/∂u* of the quadrature: only the span that u* cuts moves (its nodes and weights)
-    p_ss, q_s = n2 @ c, n1 @ cv
-    f_s = jnp.einsum("gok,gk->go", g_p, p_s) + jnp.einsum("gok,gk->go", g_u, p_ss) + jnp.einsum("gok,gk->go", g_v, q_s)
-    quad_us = 0.5 * ((1 + g) * w_cut) @ f_s + 0.5 * gw @ f_cut
-    # the direct terms
+    rate = {"p": p_s, "u": n2 @ c, "v": n1 @ cv}  # d/du of S, S_u, S_v
+    f_s = [sum(v * rate[a][:, k] for (o_, a, k), v in dg.items() if o_ == o) for o in range(4)]
+    quad_us = jnp.stack([0.5 * ((1 + g) * w_cut) @ a + 0.5 * gw @ b for a, b in zip(f_s, f_cut)])
+    # the direct terms: each partial at the nodes against N_i (for S, S_v) or N_i′ (for S_u),
+    # the whole spans' (constant) local functions placed among all n
     place = span_placement(np.arange(pu, pu + n_spans), pu, c.shape[0])  # (n_spans, p + 1, n)
-    a, b = (w[..., None, None] * x for x in (f_p, f_u))  # (n_spans, n_u, 4, 3)
-    local_c = jnp.einsum("sgok,sgj->sokj", a, loc0) + jnp.einsum("sgok,sgj->sokj", b, loc1)
-    local_cv = jnp.einsum("sgok,sgj->sokj", w[..., None, None] * f_v, loc0)
-    quad_c, quad_cv = (jnp.einsum("sokj,sji->oik", x, place) for x in (local_c, local_cv))
-    a, b = (w_cut[:, None, None] * x for x in (g_p, g_u))  # (n_u, 4, 3)
-    quad_c += jnp.einsum("gok,gi->oik", a, n0) + jnp.einsum("gok,gi->oik", b, n1)
-    quad_cv += jnp.einsum("gok,gi->oik", w_cut[:, None, None] * g_v, n0)
+    rows = {}
+    for key, v in df.items():
+        whole, cut_basis = (loc1, n1) if key[1] == "u" else (loc0, n0)
+        rows[key] = jnp.einsum("sg,sgj,sji->i", w * v, whole, place) + (w_cut * dg[key]) @ cut_basis
+    zero = jnp.zeros(c.shape[0])
+    quad_c, quad_cv = (jnp.stack([jnp.stack([sum(rows.get((o, a, k), zero) for a in of) for k in range(3)])
+                                  for o in range(4)]) for of in ("pu", "v"))
     # the waterplane integrands through the cut point and its tangents there
     h_p, h_u, h_v = jax.jacfwd(_waterline_integrands, (0, 1, 2))(p_w, p_u, p_v, inside)
     wl_us = h_p @ p_u + h_u @ (b2 @ c) + h_v @ (b1 @ cv)
-    wl_c = h_p[:, None, :] * b0[None, :, None] + h_u[:, None, :] * b1[None, :, None]
-    wl_cv = h_v[:, None, :] * b0[None, :, None]
+    wl_c = h_p[..., None] * b0 + h_u[..., None] * b1
+    wl_cv = h_v[..., None] * b0
     d_c = jnp.concatenate([quad_c, wl_c])
     d_cv = jnp.concatenate([quad_cv, wl_cv])
     d_us = jnp.concatenate([quad_us, wl_us])
     inv = jnp.where(inside, 1.0 / jnp.where(inside, p_u[2], 1.0), 0.0)  # ∂u*/∂d
-    d_c = d_c.at[:, :, 2].add(-d_us[:, None] * (b0 * inv)[None])
+    d_c = d_c.at[:, 2].add(-d_us[:, None] * (b0 * inv)[None])
     return values, d_c, d_cv, d_us * inv
 
 
@@ -391,9 +401,9 @@ chunk, a loop over chunks), so that the quadrature's intermediates, times any ba
 designs it is vmapped over, stay small enough for the cache."""
 
 
-def _over_curves(fn, c, cv):
-    """``jax.vmap(fn)(c, cv)`` over the leading axis, `CURVES_PER_CHUNK` curves at a time."""
-    return jax.lax.map(lambda x: fn(*x), (c, cv), batch_size=CURVES_PER_CHUNK)
+def _over_curves(fn, *args):
+    """``jax.vmap(fn)(*args)`` over the leading axis, `CURVES_PER_CHUNK` curves at a time."""
+    return jax.lax.map(lambda x: fn(*x), args, batch_size=CURVES_PER_CHUNK)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(3,))
@@ -403,7 +413,7 @@ def _iso_v_static(c, cv, d, key: tuple):
     is one contraction with the per-curve Jacobians, so a reverse-mode Jacobian of many
     outputs costs one Jacobian evaluation, not a reverse pass each."""
     rule = _URule(np.asarray(key[0]), *key[1:])
-    return _over_curves(lambda a, b: _iso_v(a, b, d, rule), c, cv)
+    return _over_curves(lambda a, b, r: _iso_v(a, b, r, d, rule), c, cv, _roots(c, d, rule.knots, rule.degree))
 
 
 @_iso_v_static.defjvp
@@ -411,8 +421,9 @@ def _iso_v_static_jvp(key, primals, tangents):
     rule = _URule(np.asarray(key[0]), *key[1:])
     c, cv, d = primals
     dc, dcv, dd = tangents
-    values, j_c, j_cv, j_d = _over_curves(lambda a, b: _iso_v(a, b, d, rule, jacobian=True), c, cv)
-    tangent = jnp.einsum("voik,vik->vo", j_c, dc) + jnp.einsum("voik,vik->vo", j_cv, dcv) + j_d * dd
+    roots = _roots(c, d, rule.knots, rule.degree)
+    values, j_c, j_cv, j_d = _over_curves(lambda a, b, r: _iso_v(a, b, r, d, rule, jacobian=True), c, cv, roots)
+    tangent = jnp.einsum("voki,vik->vo", j_c, dc) + jnp.einsum("voki,vik->vo", j_cv, dcv) + j_d * dd
     return values, tangent
 
 
@@ -438,13 +449,15 @@ def _surface_hydrostatics(surface: BSplineSurface, d: Array, n_v: int, n_u: int,
 
     n_cv = kv.shape[0] - pv - 1
     span = np.repeat(np.arange(pv, n_cv), n_v)  # vq's knot spans, in order
-    place = span_placement(span, pv, n_cv)
-    b_q, b1_q = (jnp.einsum("qj,qjc->qc", b, place) for b in span_basis(kv, pv, span, vq))
-    c_q, cv_q = (jnp.einsum("qc,ick->qik", b, cp) for b in (b_q, b1_q))
+    # per v span: its n_v nodes' p + 1 local functions against those control-point columns
+    cp_loc = _span_points(jnp.swapaxes(cp, 0, 1), n_cv - pv, pv)  # (n_spans, p + 1, n_u, 3)
+    loc = (b.reshape(n_cv - pv, n_v, pv + 1) for b in span_basis(kv, pv, span, vq))
+    c_q, cv_q = (jnp.einsum("snj,sjik->snik", b, cp_loc).reshape(-1, cp.shape[0], 3) for b in loc)
     if u_knots is not None:  # static u knots: the explicit Jacobian
         acc = _iso_v_static(c_q, cv_q, d, (tuple(u_knots), pu, n_u))
     else:
-        acc = _over_curves(lambda a, b: _iso_v(a, b, d, _URule(ku, pu, n_u)), c_q, cv_q)
+        roots = _roots(c_q, d, ku, pu)
+        acc = _over_curves(lambda a, b, r: _iso_v(a, b, r, d, _URule(ku, pu, n_u)), c_q, cv_q, roots)
     acc = acc * vw[:, None]
     vol, mx, mz, wet, a_w, m_w, i_w, it_w = jnp.sum(acc, axis=0)
     volume = 2 * vol
