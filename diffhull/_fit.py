@@ -375,7 +375,7 @@ def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored)
     run its iteration count."""
     state = jax.vmap(lambda d: _initial_state(d, spline, steps))(data)
     if max_iter == 0:
-        return state[0], state[1], state[6], state[5]
+        return state[0], state[1], state[6], state[5], state[3]
     step = jax.vmap(lambda d, st: _step(spline, d, st))
 
     def running(st):
@@ -402,7 +402,7 @@ def _newton(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored)
         return jax.tree_util.tree_map(lambda a, b: a.at[idx].set(b), st, done)
 
     state = jax.lax.while_loop(lambda st: jnp.any(running(st)), next_group, state)
-    return state[0], state[1], state[6], state[5]
+    return state[0], state[1], state[6], state[5], state[3]
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
@@ -410,7 +410,7 @@ def _anchored_fits(spline: SpanPolynomials, max_iter: int, steps: int, data: _An
     """The minimisers ``(z, t)`` of a batch of stations' anchored objectives (`_newton`),
     with the convergence flags and iteration counts as floats; differentiated implicitly
     (below)."""
-    z, t, done, it = _newton(spline, max_iter, steps, data)
+    z, t, done, it, _ = _newton(spline, max_iter, steps, data)
     return z, t, jnp.stack([done, it], -1).astype(z.dtype)
 
 
@@ -423,15 +423,15 @@ def _anchored_fits_jvp(spline, max_iter, steps, primals, tangents):
     converged; no derivative passes through the iterations. Linear in ``dθ`` with fixed
     factors, so the reverse pass is the transposed solve."""
     (data,), (d_data,) = primals, tangents
-    z, t, info = _anchored_fits(spline, max_iter, steps, data)
+    z, t, done, it, (h_zz, zk, h_t, *_) = _newton(spline, max_iter, steps, data)
+    info = jnp.stack([done, it], -1).astype(z.dtype)
 
-    def tangent(z, t, data, d_data):
-        _, (h_zz, zk, h_t, *_) = _local(z, t, data, spline)
+    def tangent(z, t, h_zz, zk, h_t, data, d_data):
         chol = _schur_factor(h_zz, zk, h_t)
         _, (dg_z, dg_t) = jax.jvp(lambda d: _gradient(z, t, d, spline), (data,), (d_data,))
         return _schur_solve(chol, zk, h_t, -dg_z, -dg_t)
 
-    dz, dt = jax.vmap(tangent)(z, t, data, d_data)
+    dz, dt = jax.vmap(tangent)(z, t, h_zz, zk, h_t, data, d_data)
     return (z, t, info), (dz, dt, jnp.zeros_like(info))
 
 
