@@ -410,8 +410,13 @@ def _anchored_fits(spline: SpanPolynomials, max_iter: int, steps: int, data: _An
     """The minimisers ``(z, t)`` of a batch of stations' anchored objectives (`_newton`),
     with the convergence flags and iteration counts as floats; differentiated implicitly
     (below)."""
-    z, t, done, it, _ = _newton(spline, max_iter, steps, data)
-    return z, t, jnp.stack([done, it], -1).astype(z.dtype)
+    return _fits_and_blocks(spline, max_iter, steps, data)[0]
+
+
+def _fits_and_blocks(spline: SpanPolynomials, max_iter: int, steps: int, data: _Anchored):
+    """`_anchored_fits`' ``(z, t, info)`` and `_newton`'s Hessian blocks at ``(z, t)``."""
+    z, t, done, it, blocks = _newton(spline, max_iter, steps, data)
+    return (z, t, jnp.stack([done, it], -1).astype(z.dtype)), blocks
 
 
 @_anchored_fits.defjvp
@@ -423,8 +428,7 @@ def _anchored_fits_jvp(spline, max_iter, steps, primals, tangents):
     converged; no derivative passes through the iterations. Linear in ``dθ`` with fixed
     factors, so the reverse pass is the transposed solve."""
     (data,), (d_data,) = primals, tangents
-    z, t, done, it, (h_zz, zk, h_t, *_) = _newton(spline, max_iter, steps, data)
-    info = jnp.stack([done, it], -1).astype(z.dtype)
+    (z, t, info), (h_zz, zk, h_t, *_) = _fits_and_blocks(spline, max_iter, steps, data)
 
     def tangent(z, t, h_zz, zk, h_t, data, d_data):
         chol = _schur_factor(h_zz, zk, h_t)
