@@ -1,8 +1,8 @@
 """Fair curves: the SAC and waterline as fairness-optimal explicit B-splines (``curves="fair"``).
 
-With the control-point abscissae fixed at the Greville abscissae of a uniform clamped knot
-vector (scaled by LWL), X(t) = LWL·t and the curve is an explicit function y(x) whose
-ordinates ``c`` enter every Table 1 constraint linearly: the end values, the end slopes
+With the control-point abscissae fixed at the Greville abscissae of a clamped knot vector
+graded towards both ends (`fair_knots`, scaled by LWL), X(t) = LWL·t and the curve is an
+explicit function y(x) whose ordinates ``c`` enter every Table 1 constraint linearly: the end values, the end slopes
 (tan αI, −tan αF), ∫y dx and ∫x·y dx, and for the SAC y'(XMAX) = 0. The ordinates minimise
 the fairness energy ∫y''² dx under those equalities and under the ship-shape and station
 conditions as linear inequalities sampled along x:
@@ -55,12 +55,18 @@ _WIDEST = tuple(np.linspace(0.15, 0.85, 15))  # candidate widest points x_w/LWL 
 _HEAD_MARGIN = 0.02  # k·b ≤ (1 − margin)·T_n
 _LEG = (0.35, 0.15)  # least legs of a station's above-water Bézier from C1 and from C2 / chord C1C2
 _JOINT_PASSES = 12  # most relinearisations of the joint SAC and waterline's station condition
+_GRADING = 0.9  # the knots' end grading a in t = s − a·sin(2πs)/(2π), 0 (uniform) ≤ a ≤ 1
 
 
 @functools.lru_cache(maxsize=16)
 def fair_knots(n_ctrl: int) -> tuple[float, ...]:
-    """Uniform clamped cubic knot vector with ``n_ctrl`` control points on [0, 1]."""
-    inner = np.linspace(0.0, 1.0, n_ctrl - FAIR_DEGREE + 1)[1:-1]
+    """Clamped cubic knot vector with ``n_ctrl`` control points on [0, 1], its interior knots
+    t = s − a·sin(2πs)/(2π) (a = `_GRADING`) of uniform s: spans shrink towards both ends
+    (the first to about (1 − a) of the uniform one), so that a curve can leave its
+    prescribed end value and slope within the first and last stations' spacing and still
+    meet the station conditions there."""
+    s = np.linspace(0.0, 1.0, n_ctrl - FAIR_DEGREE + 1)[1:-1]
+    inner = s - _GRADING * np.sin(2 * np.pi * s) / (2 * np.pi)
     return tuple([0.0] * (FAIR_DEGREE + 1) + inner.tolist() + [1.0] * (FAIR_DEGREE + 1))
 
 

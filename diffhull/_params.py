@@ -223,7 +223,7 @@ class DesignOptions(eqx.Module):
     closure_rtol: float = eqx.field(static=True, default=1e-10)
     closure_max_steps: int = eqx.field(static=True, default=12)
     curves: str = eqx.field(static=True, default="paper")
-    curve_ctrl: int = eqx.field(static=True, default=16)
+    curve_ctrl: int = eqx.field(static=True, default=20)
     station_q: tuple[float, float] = eqx.field(static=True, default=(1.0, 10.0))
     sections: str = eqx.field(static=True, default="eq17")
 

@@ -136,14 +136,15 @@ def _cross(a, b):
 
 
 def above_water_legs(b, q, k, head, yd, zd, draught, delta, degenerate=False, flattening=None):
-    """The tangent lines at the ends of a station's above-water curve: C1 = (b, T) with
+    """The tangent lines at the ends of a station's above-water curve: C1 = (b, T) (b = 0
+    where ``degenerate``) with
     the tangent of Eq. (17), ∝ (b, k·b + q·head) with head = T_n − k·b (with
     ``flattening`` a, ∝ (b, (1 − a)·k·b + q·head), head the power term's height p·b^q;
     vertical where ``degenerate``), and
     C2 = (y_d, z_d) with (cos δ, sin δ). Returns ``(C1, C2, d1, d2, C2 − C1, det_ok, sa,
     ra)``: unit tangents d1, d2 and the legs of their meeting point,
     C1 + sa·d1 = C2 − ra·d2 (valid where ``det_ok``, the tangents not parallel)."""
-    c1 = jnp.stack([b, jnp.broadcast_to(draught, jnp.shape(b))], -1)
+    c1 = jnp.stack([jnp.where(degenerate, 0.0, b), jnp.broadcast_to(draught, jnp.shape(b))], -1)
     c2 = jnp.stack([yd, zd], -1)
     keel_part = k * b if flattening is None else (1 - flattening) * k * b
     d1 = jnp.stack([b, keel_part + q * head], -1)

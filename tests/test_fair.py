@@ -55,6 +55,22 @@ def _preset(label: str) -> dh.HullParameters:
     return fuller_preset(name) if label.startswith("fuller") else getattr(dh.presets, name)()
 
 
+@pytest.mark.parametrize("n", [8, 20, 40])
+def test_fair_knots_are_graded_towards_the_ends_and_keep_x_linear(n):
+    """The fair curves' knots: clamped, symmetric, spans growing from each end to the middle
+    (the first under half the uniform span), and the Greville abscissae reproduce x = t
+    (SciPy), so y(x) stays explicit."""
+    knots = np.asarray(_fair.fair_knots(n))
+    assert knots.size == n + 4 and np.all(knots[:4] == 0.0) and np.all(knots[-4:] == 1.0)
+    spans = np.diff(knots[3:-3])
+    np.testing.assert_allclose(spans, spans[::-1], atol=1e-15)
+    half = spans[: (spans.size + 1) // 2]
+    assert np.all(np.diff(half) > 0) and spans[0] < 0.5 / spans.size
+    greville = np.asarray(_fair._static(n)[1])
+    t = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(BSpline(knots, greville, 3)(t), t, atol=1e-14)
+
+
 def test_fair_curves_meet_table1_to_1e10(preset_curves):
     """Area, moment, end values, end slopes and the SAC's zero slope at XMAX, checked by
     SciPy's adaptive quadrature and derivatives of the explicit spline y(x)."""
@@ -177,17 +193,24 @@ def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
 
 
 def test_qp_drops_a_row_taken_as_active_that_is_not(monkeypatch):
-    """A SAC QP (32 control points and 80 slope samples a side, the 75th ±10 % patrol-boat
-    draw of ``benchmarks/feasibility.py``) whose converged interior point takes a row as active
-    that is not: the KKT solution of that set has a negative multiplier and is rejected
-    (``DROPS = 0``); dropping it gives the optimum, by its optimality conditions and
-    against SciPy's fairness energy."""
+    """A SAC QP (32 control points on uniform knots, ``_GRADING = 0``, and 80 slope samples
+    a side, the 75th ±10 % patrol-boat draw of ``benchmarks/feasibility.py``) whose converged
+    interior point takes a row as active that is not: the KKT solution of that set has a
+    negative multiplier and is rejected (``DROPS = 0``); dropping it gives the optimum, by
+    its optimality conditions and against SciPy's fairness energy."""
     rng = np.random.default_rng(0)
     p = [sample(dh.presets.patrol_boat(), rng, 0.1) for _ in range(75)][-1]
     options = dh.DesignOptions(curves="fair", sections="flat", curve_ctrl=32)
-    knots, *_, gram = _fair._static(options.curve_ctrl)
-    A, b = _fair.unit_rows(*_fair._sac_equalities(p, options)[:2])
-    G = _fair._shape_rows(knots, p.x_max / p.lwl, 80)  # 80 a side: the fair SAC takes 174 at 32 control points
+    monkeypatch.setattr(_fair, "_GRADING", 0.0)
+    for cached in (_fair.fair_knots, _fair._static):
+        cached.cache_clear()
+    try:
+        knots, *_, gram = _fair._static(options.curve_ctrl)
+        A, b = _fair.unit_rows(*_fair._sac_equalities(p, options)[:2])
+    finally:  # the graded knots' entries again for every later test
+        for cached in (_fair.fair_knots, _fair._static):
+            cached.cache_clear()
+    G = _fair._shape_rows(knots, p.x_max / p.lwl, 80)
     G, h = _fair.unit_rows(G, jnp.zeros(G.shape[0]))
     H, A, b, G, h = (np.asarray(m) for m in (gram / np.max(np.abs(gram)), A, b, G, h))
 
@@ -352,8 +375,8 @@ def test_fair_presets_keep_quadratic_stations_with_legs_and_meet_the_fit_toleran
 
 @pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
 def test_fair_curves_together_where_the_sac_alone_leaves_no_waterline(preset):
-    """With 10 % more displacement no waterline for the SAC alone keeps every station
-    buildable (the reference's SAC, then its waterline: `benchmarks.reference.fair_sequential`);
+    """With more displacement and less draught (`conftest.fuller_preset`) no waterline for
+    the SAC alone keeps every station buildable (the reference's SAC, then its waterline: `benchmarks.reference.fair_sequential`);
     the curves solved together do, and give a hull (their constraints and stations are
     checked by the tests over ``preset_curves``; that they are the reference's joint
     curves, by tests/test_reference.py)."""

@@ -198,13 +198,13 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     fair curves' space meeting Table 1 with every station buildable) is feasible for the
     presets, also with one widest point of the waterline (``one_widest``), and for
     `conftest.fuller_preset`'s variants, which fair curves build (tests/test_fair.py), and
-    infeasible for the patrol boat with a deck 15 % narrower, which fair curves refuse
-    (``test_fair_waterline_stays_inside_the_deckline``), with any section shape too
-    (``sections="rectangle"``). With 10 % less draught, which fair curves also refuse
-    (``test_fair_waterline_conflict_is_a_named_design_error``), Eq. (17)'s stations leave no
-    such pair of curves; ``sections="flat"``'s, which fair curves build
-    (`conftest.shallower_patrol_boat` in tests/test_fair.py), and sections filling their
-    box would."""
+    infeasible for the patrol boat with a deck 25 % narrower (fair curves refuse it at 15 %
+    already, ``test_fair_waterline_stays_inside_the_deckline``: one widest point), with any
+    section shape (``sections="rectangle"``) at 40 %. With 15 % less draught Eq. (17)'s
+    stations leave no such pair of curves (fair curves refuse 10 % already,
+    ``test_fair_waterline_conflict_is_a_named_design_error``); ``sections="flat"``'s, which
+    fair curves build at 10 % (`conftest.shallower_patrol_boat` in tests/test_fair.py), and
+    sections filling their box would."""
     from benchmarks.feasibility_bound import buildable
     from benchmarks.reference.pipeline import as_numpy
 
@@ -216,10 +216,15 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
         assert buildable(as_numpy(fuller_preset(name)), *args)
     base = dh.presets.patrol_boat()
     deck = base.deckline_halfbreadth
-    narrow = dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, 0.85 * deck.value))
-    assert not buildable(as_numpy(narrow), *args)
-    assert not buildable(as_numpy(narrow), *args, sections="rectangle")
-    shallow = as_numpy(shallower_patrol_boat())
+
+    def narrow(scale):
+        return as_numpy(dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, scale * deck.value)))
+
+    assert not buildable(narrow(0.85), *args, one_widest=True)
+    assert not buildable(narrow(0.75), *args)
+    assert buildable(narrow(0.75), *args, sections="rectangle")
+    assert not buildable(narrow(0.6), *args, sections="rectangle")
+    shallow = as_numpy(dataclasses.replace(base, draught=0.85 * float(base.draught)))
     assert not buildable(shallow, *args)
     assert buildable(shallow, *args, sections="flat") and buildable(shallow, *args, sections="rectangle")
     with pytest.raises(ValueError, match="sections='box'"):

@@ -1,7 +1,7 @@
 """Fair SAC and waterline (``curves="fair"``) in NumPy/SciPy, independent of ``diffhull._fair``.
 
-The same formulation: explicit cubic B-splines y(x) on uniform clamped knots with the
-x control points at the Greville abscissae, ordinates minimising ∫y''² under the Table 1
+The same formulation: explicit cubic B-splines y(x) on clamped knots graded to the ends
+(`graded_knots`) with the x control points at the Greville abscissae, ordinates minimising ∫y''² under the Table 1
 equalities, with y ≥ 0 and one maximum (at XMAX for the SAC; for the waterline the fairest of the
 unconstrained optimum and the same grid of widest points that has one maximum) sampled at
 the same points, and the waterline inside the same per-station
@@ -19,12 +19,19 @@ import scipy.optimize
 from scipy.interpolate import BSpline
 
 from . import sections as _sections
-from .bspline import clamped_uniform_knots
 
 SAMPLES, SIDE, SAC_SIDE = 48, 40, 80  # samples: along x; least slope samples each side of the WL's / SAC's maximum
 WIDEST = np.linspace(0.15, 0.85, 15)
 HEAD_MARGIN = 0.02
 LEG = (0.35, 0.15)  # the above-water Bézier's legs from C1 and C2, fractions of the chord
+GRADING = 0.9
+
+
+def graded_knots(n):
+    """Clamped cubic knots, n control points, interior knots s − GRADING·sin(2πs)/(2π) of
+    uniform s on (0, 1)."""
+    s = np.arange(1, n - 3) / (n - 3)
+    return np.concatenate([np.zeros(4), s - GRADING * np.sin(2 * np.pi * s) / (2 * np.pi), np.ones(4)])
 
 
 def _basis(knots, t, deriv=0):
@@ -33,7 +40,7 @@ def _basis(knots, t, deriv=0):
 
 
 def _static(n):
-    knots = clamped_uniform_knots(n, 3)
+    knots = graded_knots(n)
     greville = np.array([knots[i + 1 : i + 4].mean() for i in range(n)])
     integral = np.array([BSpline(knots, np.eye(n)[i], 3).integrate(0, 1) for i in range(n)])
     # ∫t·N_i dt and ∫N_i''·N_j'' dt: 6-point Gauss–Legendre per span, exact for them
@@ -77,6 +84,14 @@ def _least_distance(H, A, b, G, h):
 
 
 def _qp(H, A, b, G, h):
+    """min ½cᵀHc, A c = b, G c ≤ h: `_scaled_qp` in c = d·ĉ, d = diag(H)^(-1/2) (the graded
+    knots' end spans make H's diagonal span orders of magnitude)."""
+    d = 1.0 / np.sqrt(np.diag(H))
+    c, ok = _scaled_qp(H * d[:, None] * d, A * d, b, *_unit(G * d, h))
+    return d * c, ok
+
+
+def _scaled_qp(H, A, b, G, h):
     """min ½cᵀHc, A c = b, G c ≤ h: `_least_distance`, then the KKT system of its active set,
     refined until the multipliers are ≥ 0 and every constraint holds."""
     n = H.shape[0]

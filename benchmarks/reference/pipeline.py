@@ -656,7 +656,7 @@ def fair_sequential(params, options=None):
 
     p, opts = as_numpy(params), as_options(options)
     sac_cp, sac_ok = fair.fair_sac(p, opts.curve_ctrl)
-    knots = clamped_uniform_knots(opts.curve_ctrl, CURVE_DEGREE)
+    knots = fair.graded_knots(opts.curve_ctrl)
     xi = np.linspace(0.0, 1.0, opts.n_stations)[1:-1]
     area = _curve_y(sac_cp, knots, xi)  # X(t) = LWL·t
     wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.sections)
@@ -668,7 +668,7 @@ def fair_curves(p: RefParams, opts: RefOptions):
     from . import fair
 
     sac_cp, sac_ok, wl_cp, wl_ok = fair_sequential(p, opts)
-    knots = clamped_uniform_knots(opts.curve_ctrl, CURVE_DEGREE)
+    knots = fair.graded_knots(opts.curve_ctrl)
     if sac_ok and not wl_ok:  # the waterline for this SAC leaves a station unbuildable: both together
         sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.sections)
         if ok:
