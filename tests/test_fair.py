@@ -201,15 +201,21 @@ def test_qp_drops_a_row_taken_as_active_that_is_not(monkeypatch):
     rng = np.random.default_rng(0)
     p = [sample(dh.presets.patrol_boat(), rng, 0.1) for _ in range(75)][-1]
     options = dh.DesignOptions(curves="fair", sections="flat", curve_ctrl=32)
-    monkeypatch.setattr(_fair, "_GRADING", 0.0)
-    for cached in (_fair.fair_knots, _fair._static):
-        cached.cache_clear()
-    try:
-        knots, *_, gram = _fair._static(options.curve_ctrl)
-        A, b = _fair.unit_rows(*_fair._sac_equalities(p, options)[:2])
-    finally:  # the graded knots' entries again for every later test
-        for cached in (_fair.fair_knots, _fair._static):
-            cached.cache_clear()
+
+    def clear_knot_caches():
+        _fair.fair_knots.cache_clear()
+        _fair._static.cache_clear()
+
+    # the uniform knots' cached entries are dropped before the graded ones come back, so no
+    # later test sees them
+    with monkeypatch.context() as uniform:
+        uniform.setattr(_fair, "_GRADING", 0.0)
+        clear_knot_caches()
+        try:
+            knots, *_, gram = _fair._static(options.curve_ctrl)
+            A, b = _fair.unit_rows(*_fair._sac_equalities(p, options)[:2])
+        finally:
+            clear_knot_caches()
     G = _fair._shape_rows(knots, p.x_max / p.lwl, 80)
     G, h = _fair.unit_rows(G, jnp.zeros(G.shape[0]))
     H, A, b, G, h = (np.asarray(m) for m in (gram / np.max(np.abs(gram)), A, b, G, h))
