@@ -32,7 +32,7 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float
 
 from ._bspline import _basis_numpy, basis
 from ._params import DesignOptions, HullParameters
@@ -205,16 +205,16 @@ def _bisect_decreasing(phi, lo, hi, iterations: int = 60):
     return c
 
 
-def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet: bool = True):
+def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet: bool | Bool[Array, ""] = True):
     """Half-breadth bounds ``lo ≤ b ≤ hi`` at the interior stations that make each one
     buildable (Sec. 3.3) with sectional area ``area`` (from the SAC): Eq. (17)'s q within
     ``options.station_q`` (with ``sections="flat"``, fuller up to a fully flattened bottom
     at q_max), T_n > k·b (2 % margin) and b no wider than the deckline; with
-    ``meet``, also the above-water tangents meeting between C1 and C2 with the quadratic
-    Bézier's legs from C1 and from C2 at least `_LEG` of the chord C1C2
+    ``meet`` (a bool, or traced), also the above-water tangents meeting between C1 and C2
+    with the quadratic Bézier's legs from C1 and from C2 at least `_LEG` of the chord C1C2
     (`diffhull._stations.above_water_legs`), so that no station turns sharply at the
-    waterline or the deck (a turn the station fit cannot follow). Returns ``(lo, hi, possible)``: ``possible`` is False where no breadth
-    satisfies them all.
+    waterline or the deck (a turn the station fit cannot follow). Returns
+    ``(lo, hi, possible)``: ``possible`` is False where no breadth satisfies them all.
 
     Below the breadth of q = q_min, q(b) and the deck-side leg's shortfall decrease with b
     and the waterline-side leg decreases, so each bound is one bisection there.
@@ -264,9 +264,8 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         return ((1 + q_max) * S + flat_wedge(q_max) * k * b**2) / (2 * q_max * tn * b) - 1.0
 
     def phi(b, S, k, tn, yd, zd, delta):
-        if not meet:
-            return fullness(b, S, k, tn)
-        return jnp.maximum(fullness(b, S, k, tn), -legs(b, S, k, tn, yd, zd, delta)[1])
+        full = fullness(b, S, k, tn)
+        return jnp.where(meet, jnp.maximum(full, -legs(b, S, k, tn, yd, zd, delta)[1]), full)
 
     def psi(b, S, k, tn, yd, zd, delta):
         return legs(b, S, k, tn, yd, zd, delta)[0]
@@ -292,11 +291,10 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
     # a bisection that ends at its cap found no root below it: the bound is the cap itself
     hi = jnp.where(b_qmin < b_cap, jnp.minimum(hi, b_q), hi)
     possible = phi(lo_root, *sg) <= 1e-9
-    if meet:
-        # the waterline-side leg shrinks as b grows: b at most where it is _LEG of the chord
-        b_leg = _bisect_decreasing(lambda b: psi(b, *sg), lo_root, b_top)
-        hi = jnp.where(b_leg < b_top, jnp.minimum(hi, polish(b_leg, psi, args)), hi)
-        possible = possible & (psi(lo_root, *sg) >= -1e-9)
+    # the waterline-side leg shrinks as b grows: b at most where it is _LEG of the chord
+    b_leg = _bisect_decreasing(lambda b: psi(b, *sg), lo_root, b_top)
+    hi = jnp.where(meet & (b_leg < b_top), jnp.minimum(hi, polish(b_leg, psi, args)), hi)
+    possible = possible & (~meet | (psi(lo_root, *sg) >= -1e-9))
     hi = jnp.minimum(hi, yd)  # no wider than the deckline
     lo = jnp.where(lo_root < b_top, lo, hi)
     return lo, hi, possible & (lo <= hi)
@@ -345,19 +343,26 @@ def _fairest_candidate(solve, G, h, one_widest):
     """The QP without the one-maximum rows (``G[0]``, ``h[0]``) where its solution has one
     widest point (``one_widest``) or its rows are proven infeasible (each candidate adds
     rows to them, so then so is every candidate); else the lowest-energy verified
-    candidate of ``G[1:]`` with one widest point, the candidates solved in turn
-    (`jax.lax.map`, not `jax.vmap`: each QP then takes only its own branches). Returns
-    ``(index, c, ok, good)``, ``good`` verified with one widest point."""
-    c0, ok0, _, infeasible = solve(G[0], h[0])
-    good0 = ok0 & one_widest(c0)
+    candidate of ``G[1:]`` with one widest point (the first of them where none is). The
+    QPs are solved in turn in one `jax.lax.while_loop`, so the program holds one copy of
+    the solver and each QP takes only its own branches. Returns ``(index, c, ok, good)``,
+    ``good`` verified with one widest point."""
 
-    def candidates():
-        cs, oks, energies, _ = jax.lax.map(lambda gh: solve(*gh), (G[1:], h[1:]))
-        good = oks & jax.vmap(one_widest)(cs)
-        best = jnp.argmin(jnp.where(good, energies, jnp.inf))
-        return best + 1, cs[best], oks[best], good[best]
+    def step(carry):
+        i, best, c, ok, good, energy, _ = carry
+        c_i, ok_i, energy_i, infeasible = solve(G[i], h[i])
+        good_i = ok_i & one_widest(c_i)
+        energy_i = jnp.where(good_i, energy_i, jnp.inf)
+        take = (i <= 1) | (energy_i < energy)
+        best, c, ok, good, energy = jax.tree_util.tree_map(
+            lambda new, old: jnp.where(take, new, old), (i, c_i, ok_i, good_i, energy_i), (best, c, ok, good, energy))
+        done = ((i == 0) & (good_i | infeasible)) | (i == G.shape[0] - 1)
+        return i + 1, best, c, ok, good, energy, done
 
-    return jax.lax.cond(good0 | infeasible, lambda: (0, c0, ok0, good0), candidates)
+    no = jnp.asarray(False)
+    start = (jnp.asarray(0), jnp.asarray(0), jnp.zeros(G.shape[-1]), no, no, jnp.asarray(jnp.inf), no)
+    _, best, c, ok, good, _, _ = jax.lax.while_loop(lambda carry: ~carry[-1], step, start)
+    return best, c, ok, good
 
 
 def _solve_waterline_qps(p, lo, hi, options):
@@ -380,14 +385,15 @@ def fair_waterline_ordinates(p: HullParameters, area, options: DesignOptions):
     without (some stations then cubic above water).
     Returns ``(c, ok, realistic, possible)``."""
 
-    def with_bounds(meet):
-        lo, hi, possible = station_breadth_bounds(p, area, options, meet)
+    def attempt(carry):
+        i, *_ = carry
+        lo, hi, possible = station_breadth_bounds(p, area, options, meet=i == 0)
         (c, ok, realistic), scale = _solve_waterline_qps(p, lo, hi, options)
-        return c * scale, ok, realistic, possible
+        return i + 1, c * scale, ok, realistic, possible, (realistic & jnp.all(possible)) | (i == 1)
 
-    meeting = with_bounds(True)
-    c, ok, realistic, possible = jax.lax.cond(
-        meeting[2] & jnp.all(meeting[3]), lambda: meeting, lambda: with_bounds(False))
+    no = jnp.asarray(False)
+    start = (jnp.asarray(0), jnp.zeros(options.curve_ctrl), no, no, jnp.zeros(_station_xi(options).shape, bool), no)
+    _, c, ok, realistic, possible, _ = jax.lax.while_loop(lambda carry: ~carry[-1], attempt, start)
     return _exact_ends(c, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore), ok, realistic, possible
 
 
