@@ -260,8 +260,8 @@ def _design_ordinates(p, values):
     return np.asarray(_ordinates(hull.sac, hull.waterline))
 
 
-_ordinates_tangent = jax.jit(
-    lambda p, v, d: jax.jvp(lambda w: _ordinates(*solve_curves(_with(p, w), FAIR)), (v,), (d,))[1])
+_ordinates_jacobian = jax.jit(
+    lambda p, v: jax.jacfwd(lambda w: _ordinates(*solve_curves(_with(p, w), FAIR)))(v))
 """Module level, with the hull an argument: one compiled program serves a preset and its
 fuller variant (same shapes)."""
 
@@ -273,19 +273,18 @@ def test_fair_curve_gradients_match_central_differences(label):
     differences, 1e-6 relative to the derivative's size, where the SAC and waterline are
     solved in turn (a preset) and together (its fuller variant). The default suite takes
     the patrol boat, whose deadrise enters the station bounds (the sailing ship has none);
-    the sailing ship, with programs of its own to compile, runs with --slow. One jvp per
-    parameter, not a jacfwd: a vmapped jvp batches the QP's LAPACK solves, and jaxlib
-    0.10.2's batched LAPACK kernels can deadlock XLA:CPU's thread pool on two cores (seen
-    twice here)."""
+    the sailing ship, with programs of its own to compile, runs with --slow. One jacfwd
+    call: the fair curves' derivative rule (`one_design_at_a_time`) forms their whole
+    Jacobian for any tangent, so a jvp per parameter would form it once per parameter."""
     p = _preset(label)
     v0 = jnp.asarray([float(getattr(p, n)) for n in SCALARS])
+    jac = np.asarray(_ordinates_jacobian(p, v0))
     for j, name in enumerate(SCALARS):
         h = 1e-6 * max(1.0, abs(float(v0[j])))
         e = jnp.zeros_like(v0).at[j].set(h)
         fd = (_design_ordinates(p, v0 + e) - _design_ordinates(p, v0 - e)) / (2 * h)
         scale = max(np.max(np.abs(fd)), 1e-3)
-        column = np.asarray(_ordinates_tangent(p, v0, jnp.zeros_like(v0).at[j].set(1.0)))
-        assert np.max(np.abs(column - fd)) < 1e-6 * scale + 1e-7, name
+        assert np.max(np.abs(jac[:, j] - fd)) < 1e-6 * scale + 1e-7, name
 
 
 def test_fair_vmap_equals_loop_and_calls_no_lapack():
