@@ -111,15 +111,18 @@ def test_basis_derivatives_in_t_match_scipy_forward_reverse_and_second_order(sta
     ref = BSpline(knots, cp, 3)
     k = knots if static else jnp.asarray(knots)
     f = lambda t: dh.basis(k, 3, t) @ cp  # noqa: E731
+    # each transform one compiled program (the points as arguments), not op by op
+    grad, second = jax.jit(jax.grad(f)), jax.jit(jax.jacfwd(jax.grad(f)))
+    tangent = jax.jit(lambda t: jax.jvp(f, (t,), (1.0,))[1])
     for t0 in (0.0, 0.13, 0.25, 0.61, 0.9, 1.0):
         side = 1.0 if t0 < 1 else -1.0  # SciPy's derivative from the same side as A2.1
         want1 = ref(t0 + side * 1e-15 if t0 in (0.0, 0.25, 1.0) else t0, nu=1)
-        np.testing.assert_allclose(jax.grad(f)(t0), want1, rtol=1e-11, atol=1e-12)
-        np.testing.assert_allclose(jax.jvp(f, (t0,), (1.0,))[1], want1, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(grad(t0), want1, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(tangent(t0), want1, rtol=1e-11, atol=1e-12)
         want2 = ref(t0 + side * 1e-15 if t0 in (0.0, 0.25, 1.0) else t0, nu=2)
-        np.testing.assert_allclose(jax.jacfwd(jax.grad(f))(t0), want2, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(second(t0), want2, rtol=1e-9, atol=1e-9)
     t = jnp.linspace(0.05, 0.95, 7)
-    np.testing.assert_allclose(jax.vmap(jax.grad(f))(t), ref(np.asarray(t), nu=1), rtol=1e-11)
+    np.testing.assert_allclose(jax.jit(jax.vmap(jax.grad(f)))(t), ref(np.asarray(t), nu=1), rtol=1e-11)
 
 
 @pytest.mark.parametrize(

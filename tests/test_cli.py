@@ -364,11 +364,14 @@ def _differ(run, other):
 _EMITTERS = "DIFFHULL_TEST_FUSION_EMITTERS"
 
 
+@pytest.mark.slow
 def test_command_line_files_identical_with_and_without_exported_programs():
     """The test below, in a new pytest process with XLA:CPU's fusion emitters on, as users
     run them: `conftest.TEST_XLA_FLAGS` turns them off to compile faster, and the older
     emitters compile the exported and the traced design to results that differ at
-    round-off (report.json up to 9e-13 relative), where the fusion emitters agree bitwise."""
+    round-off (report.json up to 9e-13 relative), where the fusion emitters agree bitwise.
+    --slow: it compiles the design twice more in that process (the tests above cover
+    writing, loading and retracing exported programs in this one)."""
     import subprocess
     import sys
 

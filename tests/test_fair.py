@@ -37,11 +37,12 @@ def _explicit(curve, lwl):
 
 
 @pytest.fixture(scope="module", params=["patrol_boat", "sailing_ship", "fuller patrol_boat", "fuller sailing_ship",
-                                        "shallower patrol_boat"])
+                                        pytest.param("shallower patrol_boat", marks=_SLOW)])
 def preset_curves(request):
     """The presets' fair curves, those of `conftest.fuller_preset`'s variants (the SAC and
     waterline solved together), and of `conftest.shallower_patrol_boat` with
-    ``sections="flat"`` (flattened bottoms: no hull has Eq. (17)'s stations there)."""
+    ``sections="flat"`` (flattened bottoms: no hull has Eq. (17)'s stations there; a
+    program of its own to compile, so --slow)."""
     p = _preset(request.param)
     return p, _hull(p, FAIR_FLAT if request.param.startswith("shallower") else FAIR)
 

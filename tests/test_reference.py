@@ -165,7 +165,8 @@ FAIR_FLAT = dh.DesignOptions(curves="fair", sections="flat")
 
 
 @pytest.mark.parametrize("preset", [
-    "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat", "shallower patrol_boat",
+    "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat",
+    pytest.param("shallower patrol_boat", marks=pytest.mark.slow),  # a program of its own: --slow
 ])
 def test_reference_agrees_on_fair_curves(preset):
     """curves='fair': the reference's least-distance NNLS + active-set KKT and brentq station
