@@ -46,15 +46,18 @@ def test_derivatives_in_both_modes_equal_the_plain_functions():
     def loss(f):
         return lambda x: f(x)["total"] + f(x)["y"][1] ** 2
 
+    # each transform compiled once and called per element, not traced op by op per call
+    pairs = [(jax.jit(transform(loss(wrapped))), jax.jit(transform(loss(fun))))
+             for transform in (jax.grad, jax.jacfwd, jax.jacrev)]
     for i in range(3):
         x = jax.tree_util.tree_map(lambda v, i=i: v[i], _BATCH)
-        for transform in (jax.grad, jax.jacfwd, jax.jacrev):
-            got, want = transform(loss(wrapped))(x), transform(loss(fun))(x)
+        for transformed, plain in pairs:
+            got, want = transformed(x), plain(x)
             for key in want:
                 np.testing.assert_allclose(np.asarray(got[key]), np.asarray(want[key]), rtol=1e-13, atol=1e-15)
         h = 1e-6
         fd = (loss(fun)({**x, "b": x["b"] + h}) - loss(fun)({**x, "b": x["b"] - h})) / (2 * h)
-        np.testing.assert_allclose(float(jax.grad(loss(wrapped))(x)["b"]), float(fd), rtol=1e-8)
+        np.testing.assert_allclose(float(pairs[0][0](x)["b"]), float(fd), rtol=1e-8)
     grads = jax.jit(jax.vmap(jax.grad(loss(wrapped))))(_BATCH)
     for i in range(3):
         x = jax.tree_util.tree_map(lambda v, i=i: v[i], _BATCH)

@@ -48,6 +48,7 @@ def test_reverse_mode_through_a_root_on_traced_knots():
         return _monotone_root(c, k, 3, target)
 
     g = jax.grad(root, argnums=(0, 1, 2))(knots, c, 0.7)
+    root = jax.jit(root)  # the differences: one compiled root, not its loop traced per call
     h = 1e-6
     for arg, grad in zip(range(3), g):
         base = [knots, c, jnp.asarray(0.7)]
