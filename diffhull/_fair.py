@@ -339,6 +339,24 @@ def _one_widest(c, knots):
     return _realistic_shape(c, knots, widest)
 
 
+def _choose(i, last: int, result, chosen, one_widest):
+    """One step of `_fairest_candidate`: candidate ``i``'s `solve_qp` ``result`` against
+    the ``chosen`` ``(index, c, ok, good, energy)`` so far (`_unchosen` before the first).
+    Returns the new chosen and whether the choice is made: candidate 0 (no one-maximum
+    rows) good or proven infeasible, or candidate ``last`` solved."""
+    c_i, ok_i, energy_i, infeasible = result
+    good_i = ok_i & one_widest(c_i)
+    energy_i = jnp.where(good_i, energy_i, jnp.inf)
+    take = (i <= 1) | (energy_i < chosen[4])
+    chosen = jax.tree_util.tree_map(lambda new, old: jnp.where(take, new, old), (i, c_i, ok_i, good_i, energy_i), chosen)
+    return chosen, ((i == 0) & (good_i | infeasible)) | (i == last)
+
+
+def _unchosen(n: int):
+    no = jnp.asarray(False)
+    return jnp.asarray(0), jnp.zeros(n), no, no, jnp.asarray(jnp.inf)
+
+
 def _fairest_candidate(solve, G, h, one_widest):
     """The QP without the one-maximum rows (``G[0]``, ``h[0]``) where its solution has one
     widest point (``one_widest``) or its rows are proven infeasible (each candidate adds
@@ -349,19 +367,12 @@ def _fairest_candidate(solve, G, h, one_widest):
     ``good`` verified with one widest point."""
 
     def step(carry):
-        i, best, c, ok, good, energy, _ = carry
-        c_i, ok_i, energy_i, infeasible = solve(G[i], h[i])
-        good_i = ok_i & one_widest(c_i)
-        energy_i = jnp.where(good_i, energy_i, jnp.inf)
-        take = (i <= 1) | (energy_i < energy)
-        best, c, ok, good, energy = jax.tree_util.tree_map(
-            lambda new, old: jnp.where(take, new, old), (i, c_i, ok_i, good_i, energy_i), (best, c, ok, good, energy))
-        done = ((i == 0) & (good_i | infeasible)) | (i == G.shape[0] - 1)
-        return i + 1, best, c, ok, good, energy, done
+        i, chosen, _ = carry
+        chosen, done = _choose(i, G.shape[0] - 1, solve(G[i], h[i]), chosen, one_widest)
+        return i + 1, chosen, done
 
-    no = jnp.asarray(False)
-    start = (jnp.asarray(0), jnp.asarray(0), jnp.zeros(G.shape[-1]), no, no, jnp.asarray(jnp.inf), no)
-    _, best, c, ok, good, _, _ = jax.lax.while_loop(lambda carry: ~carry[-1], step, start)
+    start = (jnp.asarray(0), _unchosen(G.shape[-1]), jnp.asarray(False))
+    _, (best, c, ok, good, _), _ = jax.lax.while_loop(lambda carry: ~carry[-1], step, start)
     return best, c, ok, good
 
 
@@ -473,35 +484,40 @@ def joint_ordinates(p: HullParameters, b0, options: DesignOptions):
     """The fairest SAC and waterline together (`_joint_qps`), for designs where the waterline
     fitted to the SAC alone cannot keep every station buildable. The station condition is
     linearised about the half-breadths ``b0`` to choose the waterline's widest-point
-    candidate (`_fairest_candidate`), then about each solution's own half-breadths until a pass
-    moves the station half-breadths by < 1e-9 of the largest, at most `_JOINT_PASSES`
-    passes: at that fixed point the linearised KKT conditions are the exact ones. Returns
+    candidate (`_choose`, as in `_fairest_candidate`), then about each solution's own
+    half-breadths until a pass moves the station half-breadths by < 1e-9 of the largest,
+    at most `_JOINT_PASSES` passes: at that fixed point the linearised KKT conditions are
+    the exact ones. Both phases are one `jax.lax.while_loop` around one QP solve. Returns
     ``((c_sac, c_wl), ok, sac_realistic, wl_realistic)``, ``ok`` false where no pass
     settled."""
     n = options.curve_ctrl
     knots = _static(n)[0]
     rows = _rows(knots, _station_xi(options))
-    (H, A, b, G, h), (s_sac, s_wl) = _joint_qps(p, b0, options)
 
-    def solve(g, hh):
-        return solve_qp(QP(H, A, b, g, hh))
+    def one_widest(c):
+        return _one_widest(c[n:], knots)
 
-    best, c, _, good = _fairest_candidate(solve, G, h, lambda c: _one_widest(c[n:], knots))
+    def step(carry):
+        i, chosen, b_lin, relinearising, passes, _, _ = carry
+        (H, A, b, G, h), (_, s_wl) = _joint_qps(p, b_lin, options)
+        k = jnp.where(relinearising, chosen[0], i)
+        result = solve_qp(QP(H, A, b, G[k], h[k]))
+        picked, chose = _choose(i, len(_WIDEST), result, chosen, one_widest)
+        relinearised = (chosen[0], result[0], result[1], chosen[3], chosen[4])
+        chosen = jax.tree_util.tree_map(lambda a, b: jnp.where(relinearising, a, b), relinearised, picked)
+        b_next = s_wl * (rows @ chosen[1][n:])
+        moved = jnp.max(jnp.abs(jax.lax.stop_gradient(b_next) - jax.lax.stop_gradient(b_lin)))
+        settled = relinearising & (moved <= 1e-9 * jnp.max(jnp.abs(jax.lax.stop_gradient(b_next))))
+        passes = jnp.where(relinearising, passes + 1, passes)
+        done = jnp.where(relinearising, settled | (passes >= _JOINT_PASSES), chose & ~chosen[3])
+        b_lin = jnp.where(relinearising | chose, b_next, b_lin)
+        return jnp.where(relinearising, i, i + 1), chosen, b_lin, relinearising | chose, passes, settled, done
 
-    def relinearise(carry):
-        i, c, _, _, _ = carry
-        b_lin = s_wl * (rows @ c[n:])
-        (H, A, b, G, h), _ = _joint_qps(p, b_lin, options)
-        c, ok, *_ = solve_qp(QP(H, A, b, G[best], h[best]))
-        b_end = jax.lax.stop_gradient(s_wl * (rows @ c[n:]))
-        moved = jnp.max(jnp.abs(b_end - jax.lax.stop_gradient(b_lin)))
-        return i + 1, c, ok, b_lin, moved <= 1e-9 * jnp.max(jnp.abs(b_end))
-
-    def running(carry):
-        return good & (carry[0] < _JOINT_PASSES) & ~carry[4]
-
-    _, c, ok, _, settled = jax.lax.while_loop(running, relinearise, (0, c, good, b0, jnp.asarray(False)))
+    no = jnp.asarray(False)
+    start = (jnp.asarray(0), _unchosen(2 * n), b0, no, jnp.asarray(0), no, no)
+    _, (_, c, ok, good, _), _, _, _, settled, _ = jax.lax.while_loop(lambda carry: ~carry[-1], step, start)
     ok = ok & good & settled
+    s_sac, s_wl = _sac_equalities(p, options)[2], _waterline_equalities(p, options)[2]
     c_sac = _exact_ends(c[:n] * s_sac, p.sac_area_aft, p.sac_area_fore)
     c_wl = _exact_ends(c[n:] * s_wl, p.wl_halfbreadth_aft, p.wl_halfbreadth_fore)
     return (c_sac, c_wl), ok, ok & _realistic_shape(c[:n], knots, p.x_max / p.lwl), ok & _one_widest(c[n:], knots)
