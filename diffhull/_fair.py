@@ -353,6 +353,7 @@ def _choose(i, last: int, result, chosen, one_widest):
 
 
 def _unchosen(n: int):
+    """`_choose`'s ``(index, c, ok, good, energy)`` before the first candidate."""
     no = jnp.asarray(False)
     return jnp.asarray(0), jnp.zeros(n), no, no, jnp.asarray(jnp.inf)
 
