@@ -1,4 +1,5 @@
-"""Shared helpers of the benchmark scripts: timing and batches."""
+"""Shared helpers of the benchmark scripts: timing, batches and the hydrostatics fields
+whose Jacobians they time."""
 
 from __future__ import annotations
 
@@ -6,6 +7,9 @@ import time
 
 import jax
 import jax.numpy as jnp
+
+FIELDS = ("displacement", "lcb", "awp", "lcf", "vcb", "kmt", "wetted_area", "cb", "cp", "cm")
+"""Ten hydrostatics fields: the outputs of the forward and reverse-mode cases."""
 
 
 def best(fn, repeat: int = 5) -> float:

@@ -30,11 +30,10 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-from _timing import best, copies
+from _timing import FIELDS, best, copies
 from _wigley import wigley_cases
 
 ROOT = Path(__file__).resolve().parents[1]
-FIELDS = ("displacement", "lcb", "awp", "lcf", "vcb", "kmt", "wetted_area", "cb", "cp", "cm")
 
 
 def _extract(rev: str, into: Path) -> None:

@@ -12,12 +12,12 @@ fields w.r.t. all parameters.
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from _timing import FIELDS, best
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -25,18 +25,13 @@ import diffhull as dh  # noqa: E402
 from diffhull._design import _design  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-FIELDS = ("displacement", "lcb", "awp", "lcf", "vcb", "kmt", "wetted_area", "cb", "cp", "cm")
 
 
-def _best(f, *a, repeat=5):
+def _best(f, *a):
+    """`best` of ``f(*a)`` jitted, after a first call that compiles it."""
     f = jax.jit(f)
     jax.block_until_ready(f(*a))
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        jax.block_until_ready(f(*a))
-        times.append(time.perf_counter() - t)
-    return min(times)
+    return best(lambda: f(*a))
 
 
 def main():
