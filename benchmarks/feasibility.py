@@ -6,11 +6,12 @@ test tests/test_robustness.py; designs run in vmapped batches with ``throw=False
 their status codes are counted.
 
     python benchmarks/feasibility.py [--n 2000] [--rel 0.3] [--seed 0] [--curves paper|fair]
-        [--sections eq17|flat] [--ctrl N] [--presets patrol_boat,sailing_ship]
+        [--sections auto|eq17|flat] [--ctrl N] [--presets patrol_boat,sailing_ship]
 
 With ``--curves fair`` the SAC and waterline are the fairness-optimal curves
 (``DesignOptions(curves="fair")``), ``--sections`` and ``--ctrl`` set
-``DesignOptions.sections`` and ``curve_ctrl``. ``hull_share`` counts a design whose only failure is a
+``DesignOptions.sections`` (``auto``: Eq. (17) with the paper's curves, flat with the fair
+ones) and ``curve_ctrl``. ``hull_share`` counts a design whose only failure is a
 station missing the fit tolerance as a hull (status 0 or 7), and the hulls' largest sample
 distance of the station fits (percentiles 10, 50, 90); ``checked`` counts the draws
 whose preconditions (`diffhull.check`'s parameter rules, before any design) hold.
@@ -51,7 +52,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--chunk", type=int, default=100)
     ap.add_argument("--curves", choices=("paper", "fair"), default="paper")
-    ap.add_argument("--sections", choices=("eq17", "flat"), default=dh.DesignOptions().sections)
+    ap.add_argument("--sections", choices=("auto", "eq17", "flat"), default=dh.DesignOptions().sections)
     ap.add_argument("--ctrl", type=int, default=dh.DesignOptions().curve_ctrl)
     ap.add_argument("--presets", default="patrol_boat,sailing_ship")
     args = ap.parse_args()
@@ -94,7 +95,7 @@ def main() -> None:
             if fit_mm else None,
             "seconds": round(time.perf_counter() - t0, 1),
         }
-    print(json.dumps({"rel": args.rel, "seed": args.seed, "curves": args.curves, "sections": args.sections,
+    print(json.dumps({"rel": args.rel, "seed": args.seed, "curves": args.curves, "sections": opts.section_family,
                       "ctrl": args.ctrl, **result}, indent=2))
 
 

@@ -10,8 +10,8 @@ left out, so a draw that fails here fails under ``curves="fair"`` with any fairn
 objective; the share that passes (``bound_on_hull_share``) bounds the hull share from
 above. ``bound_with_one_widest_point`` adds the waterline's one widest point at one of the
 fair waterline's candidate positions: nearly a bound (a fair waterline's widest point may
-also lie between the candidates). ``--sections`` picks the stations' family: ``eq17``
-(the default), ``flat`` (``DesignOptions(sections="flat")``: Eq. (17) up to q_max and,
+also lie between the candidates). ``--sections`` picks the stations' family: ``eq17``,
+``flat`` (the fair curves' default, ``DesignOptions(sections="flat")``: Eq. (17) up to q_max and,
 fuller than that, a bottom leaving the keel at the deadrise angle and flattening towards
 the bilge, up to its fully flattened section at q_max, `benchmarks.reference.sections`)
 or ``rectangle`` (any section shape inside its box, S ≤ 2·T_n·b): what station families
@@ -19,7 +19,11 @@ fuller than Eq. (17)'s could reach.
 Independent of ``diffhull._fair``: NumPy/SciPy only (`benchmarks.reference`), the concave side of q ≤
 q_max as 41 tangents per station, SciPy's HiGHS.
 
-    python benchmarks/feasibility_bound.py [--n 200] [--rel 0.1] [--seed 0] [--ctrl 16] [--q-max 10] [--sections eq17|flat|rectangle]
+    python benchmarks/feasibility_bound.py [--n 200] [--rel 0.1] [--seed 0] [--ctrl 16] [--q-max 10]
+        [--sections eq17|flat|rectangle] [--samples N]
+
+Between the samples a solution can still dip or turn (the fair curves test their own on a
+finer grid afterwards), so the bound tightens as ``--samples`` grows.
 """
 
 from __future__ import annotations
@@ -126,11 +130,16 @@ def main() -> None:
     ap.add_argument("--ctrl", type=int, default=dh.DesignOptions().curve_ctrl)
     ap.add_argument("--q-min", type=float, default=dh.DesignOptions().station_q[0])
     ap.add_argument("--q-max", type=float, default=dh.DesignOptions().station_q[1])
-    ap.add_argument("--sections", choices=SECTIONS, default="eq17",
+    ap.add_argument("--sections", choices=SECTIONS, default=dh.DesignOptions(curves="fair").section_family,
                     help="the stations' family: Eq. (17); Eq. (17) then a flattening bottom; any section in its box")
+    ap.add_argument("--samples", type=int, default=None,
+                    help="sample the shape conditions at N points along x and N/2 slope points each side of "
+                         "the maximum (default: the fair curves' own, 48 and 40 / 80): a tighter bound")
     args = ap.parse_args()
+    if args.samples is not None:
+        fair.SAMPLES, fair.SIDE, fair.SAC_SIDE = args.samples, args.samples // 2, args.samples // 2
     out = {"rel": args.rel, "seed": args.seed, "ctrl": args.ctrl, "q_max": args.q_max,
-           "sections": args.sections}
+           "sections": args.sections, "samples": [fair.SAMPLES, *fair.sides(args.ctrl)]}
     for preset in ("patrol_boat", "sailing_ship"):
         base = getattr(dh.presets, preset)()
         rng = np.random.default_rng(args.seed)

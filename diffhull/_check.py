@@ -33,7 +33,8 @@ def check(params: HullParameters, options: DesignOptions | None = None) -> list[
     4. ``displacement < awp · max(T − z_k)``: Eq. 17 needs q > 0, i.e.
        ``4S < 4·T_n·B − k·B²`` with k = tan β ≥ 0, so every section has
        ``S < T_n·B``; integrating, ``Disp < max T_n · ∫B dx = max T_n · AWP``. The same
-       rule at an open end: ``S < 2b·T_n − k·b²`` (``sections="flat"``: ``− k·b²/5``).
+       rule at an open end: ``S < 2b·T_n − k·b²`` (flat sections, the fair curves'
+       default: ``− k·b²/5``).
     5. With ``curves="paper"``: ``awp < 2·lwl·max y_i`` over the largest control
        half-breadths the waterline angles allow (``y0 + tan α'I·lwl``,
        ``y3 + tan α'F·lwl``): a realistic Bézier lies in its control polygon's convex

@@ -312,10 +312,10 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--curves", choices=("paper", "fair"),
                        help="SAC and waterline: the paper's 2x2 solves, or fairness-optimal curves "
                        "under the same constraints (a far wider design space); default the file's or paper")
-        p.add_argument("--sections", choices=("eq17", "flat"),
+        p.add_argument("--sections", choices=("auto", "eq17", "flat"),
                        help="stations under water: Eq. (17), or Eq. (17) with bottoms flattening from the "
-                            "keel where a station is fuller than q_max (wider with --curves fair); "
-                            "default the file's or eq17")
+                            "keel where a station is fuller than q_max; default the file's or auto "
+                            "(eq17 with --curves paper, flat with --curves fair)")
         p.add_argument("--closure", action=argparse.BooleanOptionalAction, default=None,
                        help="correct the design so the surface meets displacement, LCB, AWP, LCF "
                             "(default on, unless the file's [options] says closure = false)")

@@ -106,14 +106,16 @@ _CLOSURE_DEFAULTS = {name: getattr(DesignOptions(), name) for name in ("closure"
 
 
 def _stages_jit(params: HullParameters, options: DesignOptions) -> Hull:
-    """`_stages`, jitted, with the closure's options (which it does not read) reset, so that
-    open and closed designs of the same sizes share one compiled program. Nested in
-    `_design` with closure: traced once for the closure's step and the final hull; called
-    on its own by `_design_on_host`; inside `_programs.enabled` (the command line) through
-    the exported program kept across processes."""
+    """`_stages`, jitted, with the closure's options (which it does not read) reset and
+    ``sections="auto"`` resolved (`DesignOptions.section_family`), so that open and closed
+    designs of the same sizes, and the same section family named or implied, share one
+    compiled program. Nested in `_design` with closure: traced once for the closure's step
+    and the final hull; called on its own by `_design_on_host`; inside `_programs.enabled`
+    (the command line) through the exported program kept across processes."""
     from ._programs import run
 
-    return run("stages", _stages_compiled, params, dataclasses.replace(options, **_CLOSURE_DEFAULTS))
+    shared = dataclasses.replace(options, **_CLOSURE_DEFAULTS, sections=options.section_family)
+    return run("stages", _stages_compiled, params, shared)
 
 
 def _design(params: HullParameters, options: DesignOptions) -> Hull:

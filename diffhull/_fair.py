@@ -232,7 +232,7 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         full for it) and head T_n − k·b; with ``sections="flat"``, `flat_section`'s q and
         flattening a where it flattens (q inf where too full even so)."""
         q = q_of(b, S, k, tn)
-        if options.sections != "flat":
+        if options.section_family != "flat":
             return q, None, tn - k * b
         q_f, a, ok = flat_section(S, b, k, tn, q_max)
         return jnp.where(a > 0, jnp.where(ok, q_f, jnp.inf), q), a, flat_head(tn, k, b, a)
@@ -259,7 +259,7 @@ def station_breadth_bounds(p: HullParameters, area, options: DesignOptions, meet
         b: Eq. (17)'s q/q_max − 1; with ``sections="flat"``, (1 + q)·S − 2q·T_n·b + c·k·b²
         over 2q·T_n·b at q = q_max, c = `flat_wedge` (decreasing up to b = q·T_n/(c·k),
         beyond the head bound)."""
-        if options.sections != "flat":
+        if options.section_family != "flat":
             return q_of(b, S, k, tn) / q_max - 1.0
         return ((1 + q_max) * S + flat_wedge(q_max) * k * b**2) / (2 * q_max * tn * b) - 1.0
 
@@ -442,7 +442,7 @@ def _joint_station_rows(p: HullParameters, b0, options: DesignOptions, s_sac, s_
         return G, sign * wedge * k * b0**2
 
     q_min, q_max = options.station_q
-    wedge = flat_wedge(q_max) if options.sections == "flat" else q_max - 1
+    wedge = flat_wedge(q_max) if options.section_family == "flat" else q_max - 1
     (g_hi, h_hi), (g_lo, h_lo) = q_row(q_max, 1.0, wedge), q_row(q_min, -1.0, q_min - 1)
     g_head = jnp.concatenate([zero, k[:, None] * s_wl * rows], axis=1)
     g_deck = jnp.concatenate([zero, s_wl * rows], axis=1)

@@ -196,14 +196,17 @@ class DesignOptions(eqx.Module):
     - `curve_ctrl`: control points of each fair curve.
     - `station_q`: ``(q_min, q_max)``, the range of Eq. (17)'s exponent q the fair SAC keeps
       every interior station in (q > 1: the keel tangent is β; large q: a boxy section).
-    - `sections`: the stations' family under water. ``"eq17"``: Eq. (17), z = k·y + p·y^q,
+    - `sections`: the stations' family under water, ``"auto"`` (the default) resolving to
+      ``"eq17"`` with ``curves="paper"`` and to ``"flat"`` with ``curves="fair"``
+      (`section_family`). ``"eq17"``: Eq. (17), z = k·y + p·y^q,
       which keeps the wedge under the deadrise line empty, so a station holds at most
       2·T_n·b − k·b² (its q → ∞). ``"flat"``: Eq. (17) up to q = q_max of `station_q`;
       fuller stations keep q_max and flatten the bottom from the deadrise angle at the
       keel towards the horizontal (`diffhull._stations.Stations`), up to
       (1 + q)·S = 2q·T_n·b − k·b²·(q·γ − α) at full flattening (about a fifth of the
       wedge at q = 10). The fair curves then let every station reach that: a wider design
-      space for hulls with deadrise.
+      space for hulls with deadrise. The two families agree on every station Eq. (17)
+      builds with q ≤ q_max.
     """
 
     n_stations: int = eqx.field(static=True, default=21)
@@ -225,7 +228,7 @@ class DesignOptions(eqx.Module):
     curves: str = eqx.field(static=True, default="paper")
     curve_ctrl: int = eqx.field(static=True, default=20)
     station_q: tuple[float, float] = eqx.field(static=True, default=(1.0, 10.0))
-    sections: str = eqx.field(static=True, default="eq17")
+    sections: str = eqx.field(static=True, default="auto")
 
     def __check_init__(self):
         def need(name, ok, allowed):
@@ -261,5 +264,13 @@ class DesignOptions(eqx.Module):
             and 0 < q[0] < q[1] and np.isfinite(q[1]),
             "a tuple (q_min, q_max) with 0 < q_min < q_max < inf",
         )
-        need("sections", self.sections in ("eq17", "flat"), "'eq17' or 'flat'")
-        need("station_q", self.sections != "flat" or q[1] >= 2, "q_max >= 2 with sections='flat'")
+        need("sections", self.sections in ("auto", "eq17", "flat"), "'auto', 'eq17' or 'flat'")
+        need("station_q", self.section_family != "flat" or q[1] >= 2, "q_max >= 2 with flat sections")
+
+    @property
+    def section_family(self) -> str:
+        """`sections` resolved: ``"auto"`` is ``"flat"`` with ``curves="fair"`` and
+        ``"eq17"`` with ``curves="paper"``."""
+        if self.sections != "auto":
+            return self.sections
+        return "flat" if self.curves == "fair" else "eq17"

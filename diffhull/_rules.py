@@ -143,7 +143,7 @@ def _parameter_problems(p: HullParameters, options: DesignOptions | None = None)
             f"allowed: displacement < {awp * tn_max:.6g} m^3")
     # the same rule at the transom/bow station itself, for its fullest section (q → ∞):
     # S < 2b·T_n − γ·k·b², γ of `flat_terms` at flattening 0 (Eq. (17)) or 1 (sections="flat")
-    wedge = _FULLEST_WEDGE[options.sections]
+    wedge = _FULLEST_WEDGE[options.section_family]
     rule = "k*b^2" if wedge == 1 else f"k*b^2/{1 / wedge:g}"
     for end, xi in (("aft", 0), ("fore", -1)):
         a, b = _f(getattr(p, f"sac_area_{end}")), _f(getattr(p, f"wl_halfbreadth_{end}"))

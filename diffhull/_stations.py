@@ -112,15 +112,16 @@ def flat_head(tn, k, b, a):
 
 def flat_section(area, b, k, tn, q_max: float):
     """The section of ``sections="flat"`` for area S and half-breadth b: Eq. (17) where its q
-    is at most ``q_max``; fuller, q = q_max and the flattening a in (0, 1] that gives the
-    area; fuller still, a = 1 and q from the area. Returns ``(q, a, ok)``, ``ok`` where q > 0
+    is at most ``q_max`` or the station has no deadrise (k = 0); fuller, q = q_max and the
+    flattening a in (0, 1] that gives the area; fuller still, a = 1 and q from the area. Returns ``(q, a, ok)``, ``ok`` where q > 0
     (a station too thin for Eq. (17) is not helped by flattening)."""
     num, den = q_terms(area, b, k, tn)
     thin_ok = num > 0
-    eq17 = thin_ok & (den > 0) & (num <= q_max * den)
     # q_max·den(a) = num(a) is linear in a: a·k·b²·(q_max·M/(M+2) − (1 − α₁)) = num − q_max·den
     alpha1, gamma1 = flat_terms(1.0)
     slope = k * b**2 * (q_max * (1 - gamma1) - (1 - alpha1))
+    # without deadrise (slope 0) flattening changes nothing: Eq. (17) at any q
+    eq17 = thin_ok & (den > 0) & ((num <= q_max * den) | (slope <= 0))
     a = jnp.where(slope > 0, (num - q_max * den) / jnp.where(slope > 0, slope, 1.0), jnp.inf)
     a = jnp.where(eq17, 0.0, jnp.clip(a, 0.0, 1.0))
     alpha, gamma = flat_terms(a)
@@ -204,7 +205,7 @@ def build_stations(p: HullParameters, sac, wl, options: DesignOptions) -> Statio
     degenerate = b <= 1e-9 * scale
     b_s = jnp.where(degenerate, 1.0, b)
     s_s = jnp.where(degenerate, 1.0, area)
-    if options.sections == "flat":
+    if options.section_family == "flat":
         q, a, q_ok = flat_section(s_s, b_s, k, tn, options.station_q[1])
         q = jnp.where(degenerate, 1.0, q)
         a = jnp.where(degenerate, 0.0, a)

@@ -119,8 +119,9 @@ for n_ctrl in (9, 13):
 # * both studies: `tolerance − fit distance` of each station;
 # * fair curves: each interior station's exponent q of Eq. (17) inside the range the fair SAC
 #   keeps it in (`options.station_q`, here 5 % inside it). While no station is at that bound
-#   the fair curves' QP is feasible; a design that needs a station outside it has no fair SAC
-#   (status `curves_infeasible`), and the optimiser would see only a failure;
+#   every station is Eq. (17)'s and the fair curves' QP is feasible; fuller, a station's
+#   bottom flattens (the fair curves' default flat sections) and fuller still there are no
+#   fair curves (status `curves_infeasible`), where the optimiser would see only a failure;
 # * the paper's curves: realistic SAC and waterline roots (control abscissae increasing
 #   inside [0, LWL], ordinates ≥ 0).
 #

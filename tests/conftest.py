@@ -124,12 +124,13 @@ def perturbed(params: dh.HullParameters, rng: np.random.Generator, rel: float) -
 
 
 def fuller_preset(name: str) -> dh.HullParameters:
-    """A preset with 5 % less draught and more displacement (the patrol boat 5 %, the
-    sailing ship 10 %): under curves='fair' the waterline for the SAC alone leaves a station
-    unbuildable, and the SAC and waterline are solved together."""
+    """A fuller preset: the patrol boat with 20 % more displacement, the sailing ship with
+    10 % more and 5 % less draught. Under curves='fair' the waterline for the SAC alone
+    leaves a station unbuildable, and the SAC and waterline are solved together (the patrol
+    boat's stations flattening)."""
     p = getattr(dh.presets, name)()
-    more = 1.1 if name == "sailing_ship" else 1.05
-    return dataclasses.replace(p, displacement=more * float(p.displacement), draught=0.95 * float(p.draught))
+    more, less = (1.1, 0.95) if name == "sailing_ship" else (1.2, 1.0)
+    return dataclasses.replace(p, displacement=more * float(p.displacement), draught=less * float(p.draught))
 
 
 def shallower_patrol_boat() -> dh.HullParameters:

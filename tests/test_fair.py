@@ -19,8 +19,8 @@ from diffhull import _fair, _qp
 from diffhull._design import solve_curves
 from diffhull._sac import solve_sac
 
-FAIR = dh.DesignOptions(curves="fair")
-FAIR_FLAT = dh.DesignOptions(curves="fair", sections="flat")
+FAIR = dh.DesignOptions(curves="fair")  # sections="auto": flat sections
+FAIR_EQ17 = dh.DesignOptions(curves="fair", sections="eq17")
 _SLOW = pytest.mark.slow
 
 
@@ -37,14 +37,13 @@ def _explicit(curve, lwl):
 
 
 @pytest.fixture(scope="module", params=["patrol_boat", "sailing_ship", "fuller patrol_boat", "fuller sailing_ship",
-                                        pytest.param("shallower patrol_boat", marks=_SLOW)])
+                                        "shallower patrol_boat"])
 def preset_curves(request):
     """The presets' fair curves, those of `conftest.fuller_preset`'s variants (the SAC and
-    waterline solved together), and of `conftest.shallower_patrol_boat` with
-    ``sections="flat"`` (flattened bottoms: no hull has Eq. (17)'s stations there; a
-    program of its own to compile, so --slow)."""
+    waterline solved together), and of `conftest.shallower_patrol_boat` (flattened
+    bottoms, the fair curves' default sections: no hull has Eq. (17)'s stations there)."""
     p = _preset(request.param)
-    return p, _hull(p, FAIR_FLAT if request.param.startswith("shallower") else FAIR)
+    return p, _hull(p)
 
 
 def _preset(label: str) -> dh.HullParameters:
@@ -112,7 +111,8 @@ def test_fair_curves_meet_table1_to_1e10(preset_curves):
 
 def test_fair_stations_are_buildable(preset_curves, request):
     """The station conditions of Sec. 3.3 hold at every station: q within `station_q`, and
-    with ``sections="flat"`` a flattening in [0, 1] (q = q_max where it is positive)."""
+    a flattening in [0, 1] (q = q_max where it is positive; flat sections, the fair curves'
+    default)."""
     _, hull = preset_curves
     stations = hull.stations
     assert np.all(np.asarray(stations.problem) == 0)
@@ -121,7 +121,7 @@ def test_fair_stations_are_buildable(preset_curves, request):
     assert np.all(q >= lo * (1 - 1e-9)) and np.all(q <= hi * (1 + 1e-9))
     assert np.all((a >= 0) & (a <= 1 + 1e-9))
     np.testing.assert_allclose(q[a > 0], hi, rtol=1e-9)
-    if request.node.callspec.params["preset_curves"].startswith("shallower"):  # sections="flat"
+    if request.node.callspec.params["preset_curves"].startswith("shallower"):
         assert np.sum(a > 0) >= 2
 
 
@@ -327,13 +327,13 @@ def test_fair_conflict_is_a_named_design_error():
 
 def test_fair_waterline_conflict_is_a_named_design_error():
     """10 % less draught on the patrol boat: no waterline keeps every station of Eq. (17)
-    buildable, for the SAC alone nor with both curves solved together; the error names the
-    station with no buildable half-breadth for the SAC's area there. (With
-    ``sections="flat"`` the hull exists: `preset_curves`.)"""
+    buildable (``sections="eq17"``), for the SAC alone nor with both curves solved together;
+    the error names the station with no buildable half-breadth for the SAC's area there.
+    (With the default flat sections the hull exists: `preset_curves`.)"""
     p = shallower_patrol_boat()
     with pytest.raises(dh.WaterlineError, match=r"no waterline half-breadth makes these stations buildable "
                        r".*: x=[0-9.]+ m \(S=[0-9.]+ m\^2\).*solved together"):
-        dh.design(p, FAIR)
+        dh.design(p, FAIR_EQ17)
 
 
 def test_fair_options_are_checked():
@@ -381,7 +381,7 @@ def test_fair_presets_keep_quadratic_stations_with_legs_and_meet_the_fit_toleran
 
 @pytest.mark.parametrize("preset", ["patrol_boat", "sailing_ship"])
 def test_fair_curves_together_where_the_sac_alone_leaves_no_waterline(preset):
-    """With more displacement and less draught (`conftest.fuller_preset`) no waterline for
+    """With more displacement (`conftest.fuller_preset`) no waterline for
     the SAC alone keeps every station buildable (the reference's SAC, then its waterline: `benchmarks.reference.fair_sequential`);
     the curves solved together do, and give a hull (their constraints and stations are
     checked by the tests over ``preset_curves``; that they are the reference's joint
@@ -409,17 +409,17 @@ def test_fair_waterline_drops_the_tangent_bound_where_no_waterline_meets_it():
 
 
 def test_fair_waterline_stays_inside_the_deckline():
-    """A patrol boat with a 5 % narrower deck: the fair waterline for the SAC alone would
-    pass 0.2 m outside the deckline at the fore stations; the station bounds hold every
-    interior station's half-breadth inside it, and the curves still meet Table 1. At 15 %
-    narrower no waterline fits inside, and the design is refused with a named error."""
+    """A patrol boat with a 10 % narrower deck: the fair waterline for the SAC alone would
+    pass outside the deckline at the fore stations; the station bounds hold every interior
+    station's half-breadth inside it, and the curves still meet Table 1. At 15 % narrower
+    no waterline fits inside, and the design is refused with a named error."""
     base = dh.presets.patrol_boat()
     deck = base.deckline_halfbreadth
 
     def narrower(scale):
         return dataclasses.replace(base, deckline_halfbreadth=dh.Profile(deck.x, deck.value * scale))
 
-    p = narrower(0.95)
+    p = narrower(0.9)
     hull = _hull(p)
     wl, st = hull.waterline, hull.stations
     assert bool(wl.realistic) and bool(wl.converged)

@@ -160,24 +160,29 @@ def test_closed_stem_is_feasible_whatever_the_rounding(sailing_hull):
     )
 
 
-FAIR = dh.DesignOptions(curves="fair")
-FAIR_FLAT = dh.DesignOptions(curves="fair", sections="flat")
+FAIR = dh.DesignOptions(curves="fair")  # sections="auto": flat sections
 
 
 @pytest.mark.parametrize("preset", [
-    "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat",
-    pytest.param("shallower patrol_boat", marks=pytest.mark.slow),  # a program of its own: --slow
+    "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat", "shallower patrol_boat",
+    "eq17 patrol_boat",
 ])
 def test_reference_agrees_on_fair_curves(preset):
     """curves='fair': the reference's least-distance NNLS + active-set KKT and brentq station
     bounds give the same SAC and waterline, stations and fits; for `conftest.fuller_preset`'s
     variants also its SAC and waterline solved together (`benchmarks.reference.fair.fair_joint`);
-    for `conftest.shallower_patrol_boat` with ``sections="flat"``, its flattened sections
-    (`benchmarks.reference.sections`) too."""
+    for `conftest.shallower_patrol_boat`, its flattened sections
+    (`benchmarks.reference.sections`, the fair curves' default) too; with
+    ``sections="eq17"``, the patrol boat with 5 % more displacement and less draught, whose
+    curves are solved together to keep Eq. (17)'s stations buildable."""
     name = preset.split()[-1]
-    options = FAIR_FLAT if preset.startswith("shallower") else FAIR
+    options = FAIR
     if preset.startswith("shallower"):
         p = shallower_patrol_boat()
+    elif preset.startswith("eq17"):
+        base = dh.presets.patrol_boat()
+        p = dataclasses.replace(base, displacement=1.05 * float(base.displacement), draught=0.95 * float(base.draught))
+        options = dh.DesignOptions(curves="fair", sections="eq17")
     else:
         p = fuller_preset(name) if preset.startswith("fuller") else getattr(dh.presets, name)()
     hull = dh.design(p, options, throw=False)

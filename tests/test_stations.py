@@ -131,20 +131,23 @@ def test_flat_sections_meet_area_breadth_keel_angle_and_reduce_to_eq17(preset_hu
     = k·b·w(s) + p·y^q with w(s) = (1 − a)·s + a·(1 − (1 − s)^(M+1))/(M+1). Each meets its area
     (SciPy quad of the formula), its breadth at z = T, the deadrise angle at the keel, and G1
     with the above-water Bézier; the samples lie on it. Stations with q ≤ 3 are Eq. (17)'s,
-    bitwise."""
+    bitwise, and so are stations without deadrise (the sailing ship's), which flattening
+    would not change."""
     from diffhull._stations import FLAT_POWER as M
 
     h = preset_hull
     st, flat = _flat_stations(h, 3.0)
     T = float(h.params.draught)
     a_all = np.asarray(flat.flattening)
-    assert np.all((a_all >= 0) & (a_all <= 1)) and np.sum(a_all > 0) >= 3
+    k_all = np.asarray(flat.k)
+    assert np.all((a_all >= 0) & (a_all <= 1)) and np.sum(a_all > 0) >= (3 if np.any(k_all > 0) else 0)
+    assert np.all(a_all[k_all == 0] == 0)  # without deadrise flattening changes nothing
     assert np.array_equal(np.asarray(flat.feasible), np.asarray(st.feasible))
     for i in np.nonzero(~np.asarray(flat.degenerate))[0]:
         k, pp, q, a = (float(v[i]) for v in (flat.k, flat.p, flat.q, flat.flattening))
         b, tn, S = float(flat.halfbreadth[i]), float(flat.local_draught[i]), float(flat.area[i])
         if a == 0:
-            assert float(st.q[i]) <= 3.0
+            assert float(st.q[i]) <= 3.0 or k == 0
             np.testing.assert_array_equal(np.asarray(flat.points[i]), np.asarray(st.points[i]))
             continue
         assert q == pytest.approx(3.0, rel=1e-14) if a < 1 else q >= 3.0
@@ -194,5 +197,5 @@ def test_flat_section_is_continuous_and_its_derivatives_match_differences():
 def test_sections_option_is_checked():
     with pytest.raises(ValueError, match="options.sections='round'"):
         dh.DesignOptions(sections="round")
-    with pytest.raises(ValueError, match="q_max >= 2 with sections='flat'"):
+    with pytest.raises(ValueError, match="q_max >= 2 with flat sections"):
         dh.DesignOptions(sections="flat", station_q=(1.0, 1.5))

@@ -94,7 +94,14 @@ class RefOptions:
     curves: str = "paper"
     curve_ctrl: int = 16
     station_q: tuple = (1.0, 10.0)
-    sections: str = "eq17"
+    sections: str = "auto"
+
+    @property
+    def section_family(self) -> str:
+        """``"auto"``: flat sections with the fair curves, Eq. (17) with the paper's."""
+        if self.sections != "auto":
+            return self.sections
+        return "flat" if self.curves == "fair" else "eq17"
 
 
 def as_options(options) -> RefOptions:
@@ -378,7 +385,7 @@ def build_stations(p: RefParams, sac_cp, wl_cp, opts: RefOptions, sac_knots=SAC_
     q = np.where(degenerate | ~q_ok, 1.0, num / np.where(q_ok, den, 1.0))
     a = np.zeros_like(q)
     head = tn - k * b
-    if opts.sections == "flat":
+    if opts.section_family == "flat":
         qf, a, q_ok = sections.flat_section(ss, bs, k, tn, opts.station_q[1])
         a = np.where(degenerate, 0.0, a)
         q = np.where(degenerate | ~q_ok, 1.0, qf)
@@ -659,7 +666,7 @@ def fair_sequential(params, options=None):
     knots = fair.graded_knots(opts.curve_ctrl)
     xi = np.linspace(0.0, 1.0, opts.n_stations)[1:-1]
     area = _curve_y(sac_cp, knots, xi)  # X(t) = LWL·t
-    wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.sections)
+    wl_cp, wl_ok = fair.fair_waterline(p, area, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.section_family)
     return sac_cp, sac_ok, wl_cp, wl_ok
 
 
@@ -670,7 +677,7 @@ def fair_curves(p: RefParams, opts: RefOptions):
     sac_cp, sac_ok, wl_cp, wl_ok = fair_sequential(p, opts)
     knots = fair.graded_knots(opts.curve_ctrl)
     if sac_ok and not wl_ok:  # the waterline for this SAC leaves a station unbuildable: both together
-        sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.sections)
+        sac_j, wl_j, ok = fair.fair_joint(p, opts.curve_ctrl, opts.n_stations, opts.station_q, _profile_of(p), opts.section_family)
         if ok:
             sac_cp, wl_cp, wl_ok = sac_j, wl_j, True
     sac = {"control_points": sac_cp, "converged": sac_ok, "realistic": sac_ok, "knots": knots}

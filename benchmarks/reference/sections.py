@@ -37,7 +37,7 @@ def full_area(b, k, tn, q, a):
 
 def flat_section(S, b, k, tn, q_max):
     """``(q, a, ok)`` of ``sections="flat"`` for area S and half-breadth b (arrays): Eq.
-    (17) while its q ≤ q_max; fuller, q = q_max and a from the area (which is linear in a);
+    (17) while its q ≤ q_max, or at any q without deadrise; fuller, q = q_max and a from the area (which is linear in a);
     fuller than a = 1, a = 1 and q from the area. ``ok`` where q > 0 and the power term's
     head is positive."""
     S, b, k, tn = np.broadcast_arrays(*(np.asarray(v, float) for v in (S, b, k, tn)))
@@ -45,7 +45,8 @@ def flat_section(S, b, k, tn, q_max):
     q17 = np.where(den > 0, (S - k * b**2) / np.where(den > 0, den, 1.0), np.inf)
     a0, a1 = full_area(b, k, tn, q_max, 0.0), full_area(b, k, tn, q_max, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        a = np.where(q17 <= q_max, 0.0, np.clip((S - a0) / (a1 - a0), 0.0, 1.0))
+        # no deadrise (a1 = a0): flattening changes nothing, Eq. (17) at any q
+        a = np.where((q17 <= q_max) | ~(a1 > a0), 0.0, np.clip((S - a0) / (a1 - a0), 0.0, 1.0))
         # a = 1: (T_n − k·b·W_END)/(q + 1) = T_n − k·b·W_INT − S/(2b)
         rest = tn - k * b * W_INT - S / (2 * b)
         q1 = (tn - k * b * W_END) / rest - 1
