@@ -20,7 +20,6 @@ from diffhull._design import solve_curves
 from diffhull._sac import solve_sac
 
 FAIR = dh.DesignOptions(curves="fair")  # sections="auto": flat sections
-FAIR_EQ17 = dh.DesignOptions(curves="fair", sections="eq17")
 _SLOW = pytest.mark.slow
 
 
@@ -326,14 +325,15 @@ def test_fair_conflict_is_a_named_design_error():
 
 
 def test_fair_waterline_conflict_is_a_named_design_error():
-    """10 % less draught on the patrol boat: no waterline keeps every station of Eq. (17)
-    buildable (``sections="eq17"``), for the SAC alone nor with both curves solved together;
-    the error names the station with no buildable half-breadth for the SAC's area there.
-    (With the default flat sections the hull exists: `preset_curves`.)"""
-    p = shallower_patrol_boat()
+    """16 % less draught on the patrol boat: no waterline keeps every station buildable, even
+    with flattened bottoms, for the SAC alone nor with both curves solved together; the
+    error names the stations with no buildable half-breadth for the SAC's area there. (At
+    10 % less, `conftest.shallower_patrol_boat`, the hull exists: `preset_curves`.)"""
+    base = dh.presets.patrol_boat()
+    p = dataclasses.replace(base, draught=0.84 * float(base.draught))
     with pytest.raises(dh.WaterlineError, match=r"no waterline half-breadth makes these stations buildable "
                        r".*: x=[0-9.]+ m \(S=[0-9.]+ m\^2\).*solved together"):
-        dh.design(p, FAIR_EQ17)
+        dh.design(p, FAIR)
 
 
 def test_fair_options_are_checked():

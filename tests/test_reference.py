@@ -207,10 +207,9 @@ def test_feasibility_bound_admits_what_fair_curves_build_and_refuses_a_deck_too_
     infeasible for the patrol boat with a deck 25 % narrower (fair curves refuse it at 15 %
     already, ``test_fair_waterline_stays_inside_the_deckline``: one widest point), with any
     section shape (``sections="rectangle"``) at 40 %. With 15 % less draught Eq. (17)'s
-    stations leave no such pair of curves (fair curves refuse 10 % already,
-    ``test_fair_waterline_conflict_is_a_named_design_error``); ``sections="flat"``'s, which
-    fair curves build at 10 % (`conftest.shallower_patrol_boat` in tests/test_fair.py), and
-    sections filling their box would."""
+    stations leave no such pair of curves; ``sections="flat"``'s, which fair curves build
+    at 10 % (`conftest.shallower_patrol_boat` in tests/test_fair.py), and sections filling
+    their box would."""
     from benchmarks.feasibility_bound import buildable
     from benchmarks.reference.pipeline import as_numpy
 
