@@ -11,8 +11,8 @@ objective; the share that passes (``bound_on_hull_share``) bounds the hull share
 above. ``bound_with_one_widest_point`` adds the waterline's one widest point at one of the
 fair waterline's candidate positions: nearly a bound (a fair waterline's widest point may
 also lie between the candidates). ``--sections`` picks the stations' family: ``eq17``,
-``flat`` (the fair curves' default, ``DesignOptions(sections="flat")``: Eq. (17) up to q_max and,
-fuller than that, a bottom leaving the keel at the deadrise angle and flattening towards
+``flat`` (the fair curves' default, ``DesignOptions(sections="flat")``: Eq. (17) up to
+q_max and, fuller than that, a bottom leaving the keel at the deadrise angle and flattening towards
 the bilge, up to its fully flattened section at q_max, `benchmarks.reference.sections`)
 or ``rectangle`` (any section shape inside its box, S ≤ 2·T_n·b): what station families
 fuller than Eq. (17)'s could reach.

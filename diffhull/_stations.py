@@ -113,8 +113,9 @@ def flat_head(tn, k, b, a):
 def flat_section(area, b, k, tn, q_max: float):
     """The section of ``sections="flat"`` for area S and half-breadth b: Eq. (17) where its q
     is at most ``q_max`` or the station has no deadrise (k = 0); fuller, q = q_max and the
-    flattening a in (0, 1] that gives the area; fuller still, a = 1 and q from the area. Returns ``(q, a, ok)``, ``ok`` where q > 0
-    (a station too thin for Eq. (17) is not helped by flattening)."""
+    flattening a in (0, 1] that gives the area; fuller still, a = 1 and q from the area.
+    Returns ``(q, a, ok)``, ``ok`` where q > 0 (a station too thin for Eq. (17) is not
+    helped by flattening)."""
     num, den = q_terms(area, b, k, tn)
     thin_ok = num > 0
     # q_max·den(a) = num(a) is linear in a: a·k·b²·(q_max·M/(M+2) − (1 − α₁)) = num − q_max·den

@@ -37,9 +37,9 @@ def full_area(b, k, tn, q, a):
 
 def flat_section(S, b, k, tn, q_max):
     """``(q, a, ok)`` of ``sections="flat"`` for area S and half-breadth b (arrays): Eq.
-    (17) while its q ≤ q_max, or at any q without deadrise; fuller, q = q_max and a from the area (which is linear in a);
-    fuller than a = 1, a = 1 and q from the area. ``ok`` where q > 0 and the power term's
-    head is positive."""
+    (17) while its q ≤ q_max, or at any q without deadrise; fuller, q = q_max and a from
+    the area (which is linear in a); fuller than a = 1, a = 1 and q from the area. ``ok``
+    where q > 0 and the power term's head is positive."""
     S, b, k, tn = np.broadcast_arrays(*(np.asarray(v, float) for v in (S, b, k, tn)))
     den = 2 * tn * b - S - k * b**2
     q17 = np.where(den > 0, (S - k * b**2) / np.where(den > 0, den, 1.0), np.inf)
