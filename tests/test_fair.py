@@ -108,6 +108,19 @@ def test_fair_curves_meet_table1_to_1e10(preset_curves):
     assert np.all(w(xs) >= -1e-9)
 
 
+def test_fair_report_shows_the_curve_constraints_met(preset_curves):
+    """``report.json``'s SAC/waterline residuals of a fair design are the QP's (rounding),
+    XMAX included: the report finds the fair SAC's maximum as the root of its slope, not
+    only on a grid (whose spacing, 0.8 mm on the patrol boat, it once reported as 3.5e-5)."""
+    from diffhull._output import report
+
+    _, hull = preset_curves
+    constraints = report(hull, FAIR, dh.hydrostatics(hull))["curve_constraints"]
+    for name, v in constraints.items():
+        if name != "note":
+            assert abs(v["residual"]) <= 1e-12 * abs(v["target"]), name
+
+
 def test_fair_stations_are_buildable(preset_curves, request):
     """The station conditions of Sec. 3.3 hold at every station: q within `station_q`, and
     a flattening in [0, 1] (q = q_max where it is positive; flat sections, the fair curves'
