@@ -56,6 +56,20 @@ def _median(fn, repeat):
     return statistics.median(_times(fn, repeat))
 
 
+def _per_call(fn, repeat, calls):
+    """The median over ``repeat`` samples of the mean time of ``calls`` calls in a row (for
+    calls of a few milliseconds, which one call at a time times mostly noise)."""
+    jax.block_until_ready(fn())
+    out = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        for _ in range(calls):
+            r = fn()
+        jax.block_until_ready(r)
+        out.append((time.perf_counter() - t) / calls)
+    return statistics.median(out)
+
+
 def _batch(p, n):
     """``n`` copies of ``p`` with LCB spread by ±0.1 % (so the designs differ)."""
     batch = copies(p, n)
@@ -141,9 +155,9 @@ def bench_curves(p, repeat):
         one = jax.jit(stage).lower(p).compile()
         many = jax.jit(jax.vmap(stage)).lower(batch).compile()
         design = jax.jit(lambda q, o=o: dh.design(q, o, throw=False).surface.control_points).lower(p).compile()
-        out[curves] = {"curves_s": _median(lambda: one(p), repeat),
-                       "curves_vmap100_per_design_s": _median(lambda: many(batch), repeat) / 100,
-                       "design_s": _median(lambda: design(p), repeat)}
+        out[curves] = {"curves_s": _per_call(lambda: one(p), repeat, 50),
+                       "curves_vmap100_per_design_s": _per_call(lambda: many(batch), repeat, 2) / 100,
+                       "design_s": _per_call(lambda: design(p), repeat, 20)}
         r = out[curves]
         print(f"  {curves}: SAC + waterline {1e3 * r['curves_s']:.2f} ms ({1e3 * r['curves_vmap100_per_design_s']:.2f} "
               f"ms per design in a vmap of 100), whole design {1e3 * r['design_s']:.1f} ms", flush=True)

@@ -1,10 +1,13 @@
 """Small dense convex QPs, ``min ½cᵀHc`` s.t. ``A c = b``, ``G c ≤ h``, in plain JAX.
 
-The fair curves (`diffhull._fair`) solve batches of them under `jax.vmap`. Their dense
-linear algebra (Householder QR, Gaussian elimination with partial pivoting) is written
-here with `jax.lax` loops rather than called from LAPACK: jaxlib 0.10.2's batched LAPACK
-kernels on XLA:CPU fan out on the intra-op thread pool that runs them, and two at once
-deadlock a small pool (both threads seen waiting in ``lapack_dtrsm_ffi``).
+The fair curves (`diffhull._fair`) solve them one design at a time: a few dual active-set
+steps (Goldfarb & Idnani) from the equality-constrained minimiser, and where those do not
+verify an active set, a primal–dual interior point; then the KKT system of the active set,
+differentiably. Their linear solves call LAPACK (`lu_solve`, `complete_qr`), except where
+a matrix is batched under `jax.vmap`: there they are `jax.lax` loops, because jaxlib
+0.10.2's batched LAPACK kernels on XLA:CPU fan out on the intra-op thread pool that runs
+them, and two at once deadlock a small pool (both threads seen waiting in
+``lapack_dtrsm_ffi``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from jaxtyping import Array, Bool, Float
 TOL = 1e-9  # feasibility and dual sign of the polished solution, relative
 IP_STEPS = 40  # interior-point steps
 DROPS = 8  # rows with negative multipliers dropped from the active set
+ACTIVE_STEPS = 16  # KKT solves of `_active_set` before the interior point takes over
 
 
 class QP:
@@ -32,35 +36,22 @@ def unit_rows(rows, rhs):
     return rows / s[..., None], rhs / s
 
 
-def lu_factor_solve(M: Float[Array, "m m"], rhs: Float[Array, "m ..."]):
-    """``(M⁻¹ rhs, factors)`` by Gaussian elimination with partial pivoting (Golub & Van
-    Loan, Alg. 3.4.1) and back substitution; ``factors`` (the upper triangle, each step's
-    pivot row and multipliers) solve for further right sides with `lu_apply`. A singular
-    ``M`` gives non-finite entries."""
+def eliminate_solve(M: Float[Array, "m m"], rhs: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
+    """``M⁻¹ rhs`` by Gaussian elimination with partial pivoting (Golub & Van Loan, Alg.
+    3.4.1) and back substitution, in `jax.lax` loops (no LAPACK). A singular ``M`` gives
+    non-finite entries."""
     m = M.shape[0]
     idx = jnp.arange(m)
 
     def eliminate(k, carry):
-        M, r, pivots, mult = carry
+        M, r = carry
         piv = jnp.argmax(jnp.where(idx >= k, jnp.abs(M[:, k]), -1.0))
-        perm = _swap(idx, k, piv)
+        perm = jnp.where(idx == k, piv, jnp.where(idx == piv, k, idx))
         M, r = M[perm], r[perm]
         f = jnp.where(idx > k, M[:, k] / M[k, k], 0.0)
-        M = M - f[:, None] * M[k]
-        r = r - f.reshape((m,) + (1,) * (r.ndim - 1)) * r[k]
-        return M, r, pivots.at[k].set(piv), mult.at[k].set(f)
+        return M - f[:, None] * M[k], r - f.reshape((m,) + (1,) * (r.ndim - 1)) * r[k]
 
-    init = (M, rhs, jnp.zeros(m, idx.dtype), jnp.zeros_like(M))
-    U, y, pivots, mult = jax.lax.fori_loop(0, m, eliminate, init)
-    return _back_substitute(U, y), (U, pivots, mult)
-
-
-def _swap(idx, k, piv):
-    return jnp.where(idx == k, piv, jnp.where(idx == piv, k, idx))
-
-
-def _back_substitute(U, y):
-    m = U.shape[0]
+    U, y = jax.lax.fori_loop(0, m, eliminate, (M, rhs))
 
     def substitute(i, x):
         k = m - 1 - i
@@ -69,23 +60,24 @@ def _back_substitute(U, y):
     return jax.lax.fori_loop(0, m, substitute, jnp.zeros_like(y))
 
 
-def lu_apply(factors, rhs: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
-    """``M⁻¹ rhs`` from `lu_factor_solve`'s factors of ``M``: its eliminations repeated on
-    ``rhs``, then back substitution (the same arithmetic, so the same result)."""
-    U, pivots, mult = factors
-    m = U.shape[0]
-    idx = jnp.arange(m)
-
-    def eliminate(k, r):
-        r = r[_swap(idx, k, pivots[k])]
-        return r - mult[k].reshape((m,) + (1,) * (r.ndim - 1)) * r[k]
-
-    return _back_substitute(U, jax.lax.fori_loop(0, m, eliminate, rhs))
-
-
+@jax.custom_batching.custom_vmap
 def lu_solve(M: Float[Array, "m m"], rhs: Float[Array, "m ..."]) -> Float[Array, "m ..."]:
-    """``M⁻¹ rhs`` (`lu_factor_solve`); a singular ``M`` gives non-finite entries."""
-    return lu_factor_solve(M, rhs)[0]
+    """``M⁻¹ rhs`` by LAPACK's LU with partial pivoting (`jnp.linalg.solve`). Under
+    `jax.vmap` with a batched ``M``, `eliminate_solve` instead (no batched LAPACK kernel);
+    with one ``M`` and batched right sides, one LAPACK solve with them as columns. A
+    singular ``M`` gives non-finite entries."""
+    return jnp.linalg.solve(M, rhs.reshape(M.shape[0], -1)).reshape(rhs.shape)
+
+
+@lu_solve.def_vmap
+def _lu_solve_vmap(axis_size, in_batched, M, rhs):
+    m_batched, rhs_batched = in_batched
+    if not rhs_batched:
+        rhs = jnp.broadcast_to(rhs, (axis_size, *rhs.shape))
+    if m_batched:
+        return jax.vmap(eliminate_solve)(M, rhs), True
+    columns = jnp.moveaxis(rhs, 0, -1)  # (m, ..., batch); lu_solve again, for an outer vmap
+    return jnp.moveaxis(lu_solve(M, columns), -1, 0), True
 
 
 def householder_qr(M: Float[Array, "n k"]) -> tuple[Float[Array, "n n"], Float[Array, "k k"]]:
@@ -108,6 +100,19 @@ def householder_qr(M: Float[Array, "n k"]) -> tuple[Float[Array, "n n"], Float[A
 
     Q, R = jax.lax.fori_loop(0, k, reflect, (jnp.eye(n, dtype=M.dtype), M))
     return Q, jnp.triu(R[:k])
+
+
+@jax.custom_batching.custom_vmap
+def complete_qr(M: Float[Array, "n k"]) -> tuple[Float[Array, "n n"], Float[Array, "k k"]]:
+    """`householder_qr`'s contract by LAPACK (`jnp.linalg.qr`); under `jax.vmap`,
+    `householder_qr` itself (no batched LAPACK kernel)."""
+    Q, R = jnp.linalg.qr(M, mode="complete")
+    return Q, R[: M.shape[1]]
+
+
+@complete_qr.def_vmap
+def _complete_qr_vmap(axis_size, in_batched, M):
+    return jax.vmap(householder_qr)(M), (True, True)
 
 
 def _independent(basis_eq, G, active):
@@ -139,13 +144,9 @@ def _independent(basis_eq, G, active):
     return jax.lax.while_loop(running, body, init)[2]
 
 
-def _kkt(H, A, b, G, h, keep):
-    """Solve the KKT system of the equalities and the kept inequalities (as equalities).
-    The kept rows (at most n − ne, `_independent`) are gathered into n − ne slots, unused
-    slots a unit diagonal, so the symmetric system has 2n rows whatever G's size; it is
-    solved by `lu_solve` inside `jax.lax.custom_linear_solve`, so its derivatives are
-    implicit (one more solve), not through the elimination. Returns ``(c, multipliers)``,
-    the multipliers per row of G (0 where not kept)."""
+def _kkt_system(H, A, G, keep):
+    """`_kkt`'s matrix ``K`` for the kept rows of ``G``, the indices of those rows in its
+    slots (``idx``) and which slots are used."""
     n, ne = H.shape[0], A.shape[0]
     slots = n - ne
     (idx,) = jnp.nonzero(keep, size=slots, fill_value=0)
@@ -156,11 +157,27 @@ def _kkt(H, A, b, G, h, keep):
         [A, jnp.zeros((ne, ne + slots))],
         [Gk, jnp.zeros((slots, ne)), jnp.diag(jnp.where(used, 0.0, 1.0))],
     ])
+    return K, idx, used
+
+
+def _row_values(sol, idx, used, m, n, ne):
+    """The slot entries of a KKT solution ``sol`` scattered to the ``m`` rows of G."""
+    return jnp.zeros(m).at[idx].add(jnp.where(used, sol[n + ne :], 0.0))
+
+
+def _kkt(H, A, b, G, h, keep):
+    """Solve the KKT system of the equalities and the kept inequalities (as equalities).
+    The kept rows (at most n − ne) are gathered into n − ne slots, unused slots a unit
+    diagonal, so the symmetric system has 2n rows whatever G's size; it is solved by
+    `lu_solve` inside `jax.lax.custom_linear_solve`, so its derivatives are implicit (one
+    more solve), not through the elimination. Returns ``(c, multipliers)``, the
+    multipliers per row of G (0 where not kept)."""
+    n, ne = H.shape[0], A.shape[0]
+    K, idx, used = _kkt_system(H, A, G, keep)
     rhs = jnp.concatenate([jnp.zeros(n), b, jnp.where(used, h[idx], 0.0)])
     K_held = jax.lax.stop_gradient(K)
     sol = jax.lax.custom_linear_solve(lambda x: K @ x, rhs, lambda _, r: lu_solve(K_held, r), symmetric=True)
-    lam = jnp.zeros(G.shape[0]).at[idx].add(jnp.where(used, sol[n + ne :], 0.0))
-    return sol[:n], lam
+    return sol[:n], _row_values(sol, idx, used, G.shape[0], n, ne)
 
 
 def _infeasible(G, h, z):
@@ -178,8 +195,8 @@ def _interior_point(Q, q, G, h):
     ``min ½uᵀQu + qᵀu`` s.t. ``G u ≤ h`` (Nocedal & Wright, Alg. 16.4), until converged or
     `IP_STEPS` steps, or until its multipliers prove the constraints infeasible
     (`_infeasible`), it stalls on the boundary or it takes a non-finite step; under vmap
-    until every lane has stopped, a stopped lane no longer moving. The normal-equations
-    matrix is factored once per step for both the predictor and the corrector. Returns
+    until every lane has stopped, a stopped lane no longer moving. Each step solves the
+    normal equations (`lu_solve`) for the predictor and for the corrector. Returns
     ``(s, z, steps, u, converged)``: the slacks and multipliers of the inequalities, from
     which `solve_qp` takes the active set, the steps taken, the primal point and whether
     it converged (residuals < 1e-12, mean complementarity s·z/m < 1e-13).
@@ -216,13 +233,13 @@ def _interior_point(Q, q, G, h):
         mu = s @ z / m
         lhs = Q + G.T @ ((z / s)[:, None] * G)
         rc = s * z
-        du, factors = lu_factor_solve(lhs, rhs(s, z, rd, rp, rc))  # predictor
+        du = lu_solve(lhs, rhs(s, z, rd, rp, rc))  # predictor
         du, ds, dz = direction(du, s, z, rp, rc)
         a = jnp.minimum(max_step(s, ds), max_step(z, dz))
         mu_aff = (s + a * ds) @ (z + a * dz) / m
         sigma = (mu_aff / mu) ** 3
         rc = s * z + ds * dz - sigma * mu
-        du = lu_apply(factors, rhs(s, z, rd, rp, rc))  # corrector, the same factors
+        du = lu_solve(lhs, rhs(s, z, rd, rp, rc))  # corrector
         du, ds, dz = direction(du, s, z, rp, rc)
         a = 0.99 * jnp.minimum(max_step(s, ds), max_step(z, dz))
         new = (u + a * du, s + a * ds, z + a * dz)
@@ -260,7 +277,7 @@ def reduce_to_null_space(H, A, b, G, h):
     ``fixed`` the rows that the equalities already fix (e.g. y ≥ 0 where an end value is 0:
     0 ≤ ±rounding in the null space), left out of it (a slack of 1), and ``(c0, Z)``."""
     ne = A.shape[0]
-    qa, ra = householder_qr(A.T)
+    qa, ra = complete_qr(A.T)
     Z = qa[:, ne:]
     c0 = qa[:, :ne] @ lu_solve(ra.T, b)  # Q₁ R⁻ᵀ b
     Gz, hz = G @ Z, h - G @ c0
@@ -276,21 +293,60 @@ def _most_negative(keep, lam):
     return worst, lam_kept[worst] < -TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam)))
 
 
-def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""], Bool[Array, ""]]:
-    """Solve ``qp``: `_interior_point` in the null space of the equalities (on
-    gradient-stopped data) finds the active set; the KKT system of the equalities and the
-    active inequalities is then solved exactly, and differentiably. Where that is not
-    verified optimal although the interior point converged, and a kept row's multiplier is
-    negative (a row taken as active that is not), the row with the most negative
-    multiplier is dropped and the system solved again, until none is negative or `DROPS`
-    rows are dropped (primal active-set steps without a ratio test); that set is taken
-    where its solution is verified. Returns the solution, whether it is verified optimal
-    (feasible to `TOL`; its multipliers ≥ 0, or, where the active rows are degenerate and
-    the kept ones' multipliers are not all ≥ 0, the converged interior point's
-    multipliers certify the same point), ½cᵀHc, and whether the interior point's
-    multipliers prove the constraints infeasible (`_infeasible`; then so is every QP with
-    these rows and more)."""
-    H, A, b, G, h = (jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
+def _active_set(H, A, b, G, h):
+    """The dual active-set method of Goldfarb & Idnani (Math. Prog. 27, 1983) from the
+    equality-constrained minimiser, for `solve_qp`: while a row is violated by more than
+    1e-12 (relative), the most violated one's multiplier grows along the KKT direction of the kept
+    rows (one `lu_solve` per step) until the row holds (it is kept) or a kept row's
+    multiplier reaches zero (that row is dropped, and the same row goes on). Every iterate
+    is dual feasible, so where no row is violated it is optimal. The fair curves' QPs have
+    up to a few active rows, each a step or two. Stops unverified at `ACTIVE_STEPS` steps,
+    at n − ne kept rows, or where no step exists (infeasible, or rows that depend on the
+    kept ones); verified means `_kkt`'s solution for the kept set is feasible to `TOL` with
+    multipliers ≥ ``-TOL`` (relative), as in `solve_qp`. Returns ``(keep, verified)``."""
+    n, ne, m = H.shape[0], A.shape[0], G.shape[0]
+
+    def most_violated(c, keep):
+        excess = jnp.where(keep, -jnp.inf, G @ c - h)
+        most = jnp.argmax(excess)
+        return most, excess[most] > 1e-12 * jnp.maximum(1.0, jnp.max(jnp.abs(c)))
+
+    def step(carry):
+        i, keep, c, lam, p, _ = carry
+        K, idx, used = _kkt_system(H, A, G, keep)
+        sol = lu_solve(K, jnp.concatenate([-G[p], jnp.zeros(n)]))
+        z, r = sol[:n], _row_values(sol, idx, used, m, n, ne)
+        slope = G[p] @ z  # ≤ 0: the row's value falls as its multiplier grows
+        steep = slope < -1e-14 * jnp.linalg.norm(G[p]) ** 2
+        full = jnp.where(steep, (G[p] @ c - h[p]) / -jnp.where(steep, slope, -1.0), jnp.inf)
+        ratios = jnp.where(keep & (r < 0), lam / -jnp.where(r < 0, r, -1.0), jnp.inf)
+        j = jnp.argmin(ratios)
+        t = jnp.minimum(full, ratios[j])
+        add = full <= ratios[j]
+        move = jnp.isfinite(t) & jnp.all(jnp.isfinite(sol)) & (~add | (jnp.sum(keep) < n - ne))
+        t = jnp.where(move, t, 0.0)
+        c = c + t * z
+        lam = (lam + t * r).at[p].add(t)
+        keep = jnp.where(move & add, keep.at[p].set(True), jnp.where(move, keep.at[j].set(False), keep))
+        lam = jnp.where(move & ~add, lam.at[j].set(0.0), lam)
+        most, violated = most_violated(c, keep)
+        going = move & (~add | violated) & (i + 1 < ACTIVE_STEPS)
+        return i + 1, keep, c, lam, jnp.where(add, most, p), going
+
+    none = jnp.zeros(m, bool)
+    c0, _ = _kkt(H, A, b, G, h, none)
+    most, violated = most_violated(c0, none)
+    start = (0, none, c0, jnp.zeros(m), most, violated & (ACTIVE_STEPS > 0))
+    _, keep, *_ = jax.lax.while_loop(lambda carry: carry[-1], step, start)
+    c, lam = _kkt(H, A, b, G, h, keep)
+    scale = jnp.maximum(1.0, jnp.max(jnp.abs(c)))
+    feasible = jnp.all(G @ c <= h + TOL * scale) & jnp.all(jnp.isfinite(c))
+    return keep, feasible & ~_most_negative(keep, lam)[1] & (ACTIVE_STEPS > 0)
+
+
+def _interior_point_active_set(H, A, b, G, h):
+    """The active set from `_interior_point` (see `solve_qp`): ``(keep, verified,
+    infeasible)``."""
     basis_eq, reduced, fixed, (c0, Z) = reduce_to_null_space(H, A, b, G, h)
     s, z, _, u, converged = _interior_point(*reduced)
     infeasible = _infeasible(reduced[2], reduced[3], z)
@@ -310,5 +366,27 @@ def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, 
         return i + 1, keep.at[worst].set(keep[worst] & ~drop), ok, drop
 
     _, last, ok, _ = jax.lax.while_loop(lambda carry: carry[3], settle, (0, keep, False, True))
-    c = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, jnp.where(ok, last, keep))[0]
-    return c, ok, 0.5 * c @ (qp.H @ c), ~ok & infeasible
+    return jnp.where(ok, last, keep), ok, ~ok & infeasible
+
+
+def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, ""], Bool[Array, ""]]:
+    """Solve ``qp``. The active set is found on gradient-stopped data: first by
+    `_active_set`'s few steps from the equality-constrained minimiser; where those do not
+    verify a set, by `_interior_point` in the null space of the equalities, whose set is
+    then polished: where its KKT solution is not verified optimal although the interior
+    point converged, and a kept row's multiplier is negative (a row taken as active that is
+    not), the row with the most negative multiplier is dropped and the system solved
+    again, until none is negative or `DROPS` rows are dropped (primal active-set steps
+    without a ratio test); that set is taken where its solution is verified. The KKT
+    system of the equalities and the active rows is then solved exactly, and
+    differentiably. Returns the solution, whether it is verified optimal (feasible to
+    `TOL`; its multipliers ≥ 0, or, where the active rows are degenerate and the kept ones'
+    multipliers are not all ≥ 0, the converged interior point's multipliers certify the
+    same point), ½cᵀHc, and whether the interior point's multipliers prove the constraints
+    infeasible (`_infeasible`; then so is every QP with these rows and more)."""
+    data = tuple(jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
+    keep, verified = _active_set(*data)
+    keep, ok, infeasible = jax.lax.cond(verified, lambda *_: (keep, verified, jnp.asarray(False)),
+                                        lambda *d: _interior_point_active_set(*d), *data)
+    c = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)[0]
+    return c, ok, 0.5 * c @ (qp.H @ c), infeasible

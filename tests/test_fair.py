@@ -206,11 +206,13 @@ def test_qp_matches_scipy_and_its_derivative_matches_differences(seed):
 
 
 def test_qp_drops_a_row_taken_as_active_that_is_not(monkeypatch):
-    """A SAC QP (32 control points on uniform knots, ``_GRADING = 0``, and 80 slope samples
-    a side, the 75th ±10 % patrol-boat draw of ``benchmarks/feasibility.py``) whose converged
-    interior point takes a row as active that is not: the KKT solution of that set has a
-    negative multiplier and is rejected (``DROPS = 0``); dropping it gives the optimum, by
-    its optimality conditions and against SciPy's fairness energy."""
+    """A degenerate SAC QP (32 control points on uniform knots, ``_GRADING = 0``, and 80
+    slope samples a side, the 75th ±10 % patrol-boat draw of ``benchmarks/feasibility.py``:
+    a plateau of equal ordinates), solved to the same optimum, by its optimality
+    conditions, by `solve_qp`'s dual active-set steps and by its interior point alone
+    (``ACTIVE_STEPS = 0``). The converged interior point takes a row as active that is not:
+    the KKT solution of that set has a negative multiplier and is rejected (``DROPS = 0``);
+    dropping the row gives the optimum, and SciPy reaches the same fairness energy."""
     rng = np.random.default_rng(0)
     p = [sample(dh.presets.patrol_boat(), rng, 0.1) for _ in range(75)][-1]
     options = dh.DesignOptions(curves="fair", sections="flat", curve_ctrl=32)
@@ -236,14 +238,19 @@ def test_qp_drops_a_row_taken_as_active_that_is_not(monkeypatch):
     def solve():
         return jax.jit(lambda *m: _qp.solve_qp(_qp.QP(*m))[:2])(H, A, b, G, h)
 
-    c, ok = solve()
-    assert bool(ok)
-    c = np.asarray(c)
-    np.testing.assert_allclose(A @ c, b, atol=1e-12)
-    assert np.all(G @ c <= h + 1e-12)
-    act = G @ c > h - 1e-9
-    _, res = nnls(np.concatenate([A.T, -A.T, G[act].T], axis=1), -H @ c)
-    assert res < 1e-10 * np.linalg.norm(H @ c)
+    def optimal(c, ok):
+        assert bool(ok)
+        c = np.asarray(c)
+        np.testing.assert_allclose(A @ c, b, atol=1e-12)
+        assert np.all(G @ c <= h + 1e-12)
+        act = G @ c > h - 1e-9
+        _, res = nnls(np.concatenate([A.T, -A.T, G[act].T], axis=1), -H @ c)
+        assert res < 1e-10 * np.linalg.norm(H @ c)
+        return c
+
+    c = optimal(*solve())  # by the dual active-set steps
+    monkeypatch.setattr(_qp, "ACTIVE_STEPS", 0)  # the interior point alone
+    np.testing.assert_allclose(optimal(*solve()), c, atol=1e-10)
     monkeypatch.setattr(_qp, "DROPS", 0)
     c_kept, ok = solve()
     assert not bool(ok)
@@ -300,10 +307,11 @@ def test_fair_curve_gradients_match_central_differences(label):
         assert np.max(np.abs(jac[:, j] - fd)) < 1e-6 * scale + 1e-7, name
 
 
-def test_fair_vmap_equals_loop_and_calls_no_lapack():
+def test_fair_vmap_equals_loop_and_calls_no_batched_lapack():
     """The vmapped fair curves (the SAC, the waterline for it, and both solved together under
     lax.cond) equal a loop. jaxlib's batched LAPACK kernels can deadlock XLA:CPU's thread
-    pool, so the vmapped program contains none (nor any other custom call)."""
+    pool, so the vmapped program, which solves one design at a time, calls LAPACK only
+    unbatched."""
     base = dh.presets.sailing_ship()
     rng = np.random.default_rng(3)
     draws = [dataclasses.replace(base, displacement=float(base.displacement) * f, lcb=float(base.lcb) * g)
@@ -311,7 +319,8 @@ def test_fair_vmap_equals_loop_and_calls_no_lapack():
     batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *draws)
     batched = jax.jit(jax.vmap(lambda q: solve_curves(q, FAIR)))
     text = batched.lower(batch).as_text()
-    assert "custom_call" not in text and "lapack" not in text.lower()
+    calls = [line for line in text.splitlines() if "custom_call" in line]
+    assert calls and all("lapack" in line and 'num_batch_dims = "0"' in line for line in calls)
     sac_b, wl_b = batched(batch)
     for i, d in enumerate(draws):
         hull = _hull(d)

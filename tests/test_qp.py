@@ -9,42 +9,74 @@ import pytest
 from diffhull import _qp
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_lu_solve_matches_numpy_with_pivoting(seed):
+def _test_matrices(seed):
     rng = np.random.default_rng(seed)
-    m = 24
-    M = rng.normal(size=(m, m))
+    M = rng.normal(size=(24, 24))
     M[0, 0] = 0.0  # needs a row exchange at the first step
     # a symmetric indefinite KKT matrix like the QP's: [[H, Aᵀ], [A, 0]]
     H = rng.normal(size=(16, 16))
     A = rng.normal(size=(8, 16))
     K = np.block([[H @ H.T, A.T], [A, np.zeros((8, 8))]])
-    for mat in (M, K):
-        rhs = rng.normal(size=(mat.shape[0], 3))
-        got = np.asarray(jax.jit(_qp.lu_solve)(jnp.asarray(mat), jnp.asarray(rhs)))
-        np.testing.assert_allclose(got, np.linalg.solve(mat, rhs), rtol=1e-10, atol=1e-10)
-    assert not np.all(np.isfinite(np.asarray(_qp.lu_solve(jnp.zeros((3, 3)), jnp.ones(3)))))
+    return rng, (M, K)
 
 
-def test_householder_qr_is_a_complete_orthogonal_factorisation():
-    M = np.random.default_rng(3).normal(size=(16, 7))
-    Q, R = (np.asarray(v) for v in jax.jit(_qp.householder_qr)(jnp.asarray(M)))
-    np.testing.assert_allclose(Q.T @ Q, np.eye(16), atol=1e-13)
-    np.testing.assert_allclose(Q[:, :7] @ R, M, atol=1e-13)
-    np.testing.assert_allclose(np.tril(R, -1), 0.0, atol=0)
-    np.testing.assert_allclose(M.T @ Q[:, 7:], 0.0, atol=1e-13)  # the null space of Mᵀ
+@pytest.mark.parametrize("seed", [0, 1])
+def test_lu_solve_matches_numpy_with_pivoting(seed):
+    """`lu_solve` (LAPACK) and `eliminate_solve` (the loops its batched path runs) against
+    NumPy, for a vector and a block of right sides."""
+    rng, mats = _test_matrices(seed)
+    for mat in mats:
+        for shape in ((mat.shape[0],), (mat.shape[0], 3)):
+            rhs = rng.normal(size=shape)
+            want = np.linalg.solve(mat, rhs)
+            for solve in (_qp.lu_solve, _qp.eliminate_solve):
+                got = np.asarray(jax.jit(solve)(jnp.asarray(mat), jnp.asarray(rhs)))
+                np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10)
+    for solve in (_qp.lu_solve, _qp.eliminate_solve):
+        assert not np.all(np.isfinite(np.asarray(solve(jnp.zeros((3, 3)), jnp.ones(3)))))
 
 
-def test_lu_factor_once_applied_twice_equals_solving_twice():
-    """The interior point factors its matrix once per step for both directions: the factors
-    applied to each right side give `lu_solve`'s result exactly."""
-    rng = np.random.default_rng(4)
-    M = jnp.asarray(rng.normal(size=(12, 12)))
-    r1, r2 = (jnp.asarray(rng.normal(size=12)) for _ in range(2))
-    _, factors = jax.jit(_qp.lu_factor_solve)(M, r1)
-    for r in (r1, r2):
-        np.testing.assert_array_equal(np.asarray(jax.jit(_qp.lu_apply)(factors, r)),
-                                      np.asarray(jax.jit(_qp.lu_solve)(M, r)))
+def test_lu_solve_under_vmap_calls_no_batched_lapack():
+    """Under `jax.vmap` (once and nested) `lu_solve` equals NumPy whichever of the matrix
+    and the right sides is batched; a batched matrix is eliminated in loops (no LAPACK call
+    at all), one matrix with batched right sides is one unbatched LAPACK solve. jaxlib's
+    batched LAPACK kernels can deadlock XLA:CPU's thread pool."""
+    rng, (M, _) = _test_matrices(2)
+    Ms = np.stack([M, M + np.eye(24), 2.0 * M])
+    rs = rng.normal(size=(3, 24))
+    cases = {
+        "both": (jax.vmap(_qp.lu_solve), (Ms, rs), [np.linalg.solve(a, r) for a, r in zip(Ms, rs)]),
+        "matrix": (jax.vmap(_qp.lu_solve, in_axes=(0, None)), (Ms, rs[0]), [np.linalg.solve(a, rs[0]) for a in Ms]),
+        "rhs": (jax.vmap(_qp.lu_solve, in_axes=(None, 0)), (M, rs), [np.linalg.solve(M, r) for r in rs]),
+        "nested rhs": (jax.vmap(jax.vmap(_qp.lu_solve, in_axes=(None, 0)), in_axes=(None, 0)),
+                       (M, np.stack([rs, 2 * rs])), [[np.linalg.solve(M, f * r) for r in rs] for f in (1, 2)]),
+        "nested matrix": (jax.vmap(jax.vmap(_qp.lu_solve, in_axes=(None, 0)), in_axes=(0, None)),
+                          (Ms, rs), [[np.linalg.solve(a, r) for r in rs] for a in Ms]),
+    }
+    for name, (fun, args, want) in cases.items():
+        args = tuple(jnp.asarray(a) for a in args)
+        np.testing.assert_allclose(np.asarray(jax.jit(fun)(*args)), np.asarray(want), rtol=1e-10, atol=1e-10,
+                                   err_msg=name)
+        calls = [line for line in jax.jit(fun).lower(*args).as_text().splitlines() if "lapack" in line]
+        assert all('num_batch_dims = "0"' in line for line in calls), name
+        assert bool(calls) == name.endswith("rhs"), name
+
+
+@pytest.mark.parametrize("qr", ["householder_qr", "complete_qr", "complete_qr vmap"])
+def test_qr_is_a_complete_orthogonal_factorisation(qr):
+    """Householder's loops, LAPACK, and LAPACK's batched path (the loops): M = Q₁R with Q
+    orthogonal and R upper triangular, Q₂ spanning the null space of Mᵀ."""
+    Ms = jnp.asarray(np.random.default_rng(3).normal(size=(2, 16, 7)))
+    if qr == "complete_qr vmap":
+        Qs, Rs = jax.jit(jax.vmap(_qp.complete_qr))(Ms)
+    else:
+        Qs, Rs = zip(*(jax.jit(getattr(_qp, qr))(M) for M in Ms))
+    for M, Q, R in zip(np.asarray(Ms), Qs, Rs):
+        Q, R = np.asarray(Q), np.asarray(R)
+        np.testing.assert_allclose(Q.T @ Q, np.eye(16), atol=1e-13)
+        np.testing.assert_allclose(Q[:, :7] @ R, M, atol=1e-13)
+        np.testing.assert_allclose(np.tril(R, -1), 0.0, atol=0)
+        np.testing.assert_allclose(M.T @ Q[:, 7:], 0.0, atol=1e-13)  # the null space of Mᵀ
 
 
 def _boxed_qp(lo_x0):
@@ -140,3 +172,42 @@ def test_interior_point_stops_at_a_non_finite_step():
     assert int(steps) <= 20 < _qp.IP_STEPS
     assert bool(ok)
     np.testing.assert_allclose(np.asarray(c), 0.25, atol=1e-12)
+
+
+def test_dual_active_set_steps_find_the_optimum_or_hand_over(monkeypatch):
+    """`_active_set` (Goldfarb–Idnani steps, as `solve_qp` runs them one QP at a time) on
+    random strictly convex QPs with two to six active rows: it verifies every one, each
+    set giving SciPy's solution. With one step allowed it verifies only those with at most
+    one active row, and `solve_qp` then gets the rest from the interior point: the same
+    solutions."""
+    rng = np.random.default_rng(7)
+    n, m = 8, 14
+    probs = []
+    for _ in range(30):
+        G = rng.normal(size=(m, n))
+        x = 3.0 + rng.normal(size=n)  # strictly feasible, far from the unconstrained minimum
+        h = G @ x + np.abs(rng.normal(size=m))
+        A = rng.normal(size=(2, n))
+        M = rng.normal(size=(n, n))
+        probs.append((M @ M.T + 0.1 * np.eye(n), A, A @ x, G, h))
+    steps = jax.jit(lambda *m: _qp._active_set(*m))
+    verified, refs, actives = 0, [], []
+    for prob in probs:
+        ref = _slsqp(*prob)
+        refs.append(ref)
+        actives.append(int(np.sum(prob[3] @ ref > prob[4] - 1e-7)))
+        keep, ok = steps(*(jnp.asarray(a) for a in prob))
+        if bool(ok):
+            verified += 1
+            c = np.asarray(_qp._kkt(*(jnp.asarray(a) for a in prob), keep)[0])
+            np.testing.assert_allclose(c, ref, atol=1e-6)
+    assert verified == len(probs) and min(actives) >= 2 and max(actives) >= 5
+    monkeypatch.setattr(_qp, "ACTIVE_STEPS", 1)
+    one_step = jax.jit(lambda *m: _qp._active_set(*m)[1])
+    solve = jax.jit(lambda *m: _qp.solve_qp(_qp.QP(*m))[:2])
+    for prob, ref, active in zip(probs, refs, actives):
+        args = tuple(jnp.asarray(a) for a in prob)
+        assert bool(one_step(*args)) <= (active <= 1)
+        c, ok = solve(*args)
+        assert bool(ok)
+        np.testing.assert_allclose(np.asarray(c), ref, atol=1e-6)
