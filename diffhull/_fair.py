@@ -594,9 +594,13 @@ def explain_waterline(p: HullParameters, area, options: DesignOptions) -> str:
     bad = np.nonzero(~possible)[0]
     if bad.size:
         where = ", ".join(f"x={xi[i] * L:.4g} m (S={float(area[i]):.4g} m^2)" for i in bad[:6])
-        return ("no waterline half-breadth makes these stations buildable (q in options.station_q="
-                f"{options.station_q}, T_n > k*b, b <= deckline_halfbreadth): {where}; change "
-                "the SAC (displacement, lcb, x_max), draught, centreline or deadrise_angle")
+        q_lo, q_hi = options.station_q
+        rule = (f"q >= {q_lo}, sections fuller than q = {q_hi} flattened from the deadrise line, T_n above "
+                "the flattened head" if options.section_family == "flat" else
+                f"q in options.station_q={options.station_q}, T_n > k*b")
+        return (f"no waterline half-breadth makes these stations buildable ({rule}, b <= "
+                f"deckline_halfbreadth): {where}; change the SAC (displacement, lcb, x_max), draught, "
+                "centreline or deadrise_angle")
     knots, _, integral, _, _ = _static(options.curve_ctrl)
     A, b, scale = (np.asarray(v) for v in _waterline_equalities(p, options))
     scale = float(scale)

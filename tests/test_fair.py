@@ -354,7 +354,8 @@ def test_fair_waterline_conflict_is_a_named_design_error():
     base = dh.presets.patrol_boat()
     p = dataclasses.replace(base, draught=0.84 * float(base.draught))
     with pytest.raises(dh.WaterlineError, match=r"no waterline half-breadth makes these stations buildable "
-                       r".*: x=[0-9.]+ m \(S=[0-9.]+ m\^2\).*solved together"):
+                       r"\(q >= 1.0, sections fuller than q = [0-9.]+ flattened .*: x=[0-9.]+ m "
+                       r"\(S=[0-9.]+ m\^2\).*solved together"):
         dh.design(p, FAIR)
 
 
