@@ -296,14 +296,15 @@ def _most_negative(keep, lam):
 def _active_set(H, A, b, G, h):
     """The dual active-set method of Goldfarb & Idnani (Math. Prog. 27, 1983) from the
     equality-constrained minimiser, for `solve_qp`: while a row is violated by more than
-    1e-12 (relative), the most violated one's multiplier grows along the KKT direction of the kept
-    rows (one `lu_solve` per step) until the row holds (it is kept) or a kept row's
-    multiplier reaches zero (that row is dropped, and the same row goes on). Every iterate
-    is dual feasible, so where no row is violated it is optimal. The fair curves' QPs have
-    up to a few active rows, each a step or two. Stops unverified at `ACTIVE_STEPS` steps,
-    at n − ne kept rows, or where no step exists (infeasible, or rows that depend on the
-    kept ones); verified means `_kkt`'s solution for the kept set is feasible to `TOL` with
-    multipliers ≥ ``-TOL`` (relative), as in `solve_qp`. Returns ``(keep, verified)``."""
+    1e-12 (relative), the most violated one's multiplier grows along the KKT direction of
+    the kept rows (one `lu_solve` per step) until the row holds (it is kept) or a kept
+    row's multiplier reaches zero (that row is dropped, and the same row goes on). Every
+    iterate is dual feasible, so where no row is violated it is optimal. (The presets' fair
+    SAC QPs have no active row; their waterline QPs one and four, found in 5 and 10
+    steps.) Stops unverified at `ACTIVE_STEPS` steps, at n − ne kept rows, or where no
+    step exists (infeasible, or rows that depend on the kept ones); verified means
+    `_kkt`'s solution for the kept set is feasible to `TOL` with multipliers ≥ ``-TOL``
+    (relative), as in `solve_qp`. Returns ``(keep, verified)``."""
     n, ne, m = H.shape[0], A.shape[0], G.shape[0]
 
     def most_violated(c, keep):
