@@ -165,7 +165,7 @@ FAIR = dh.DesignOptions(curves="fair")  # sections="auto": flat sections
 
 @pytest.mark.parametrize("preset", [
     "patrol_boat", "sailing_ship", "fuller sailing_ship", "fuller patrol_boat", "shallower patrol_boat",
-    "eq17 patrol_boat",
+    pytest.param("eq17 patrol_boat", marks=pytest.mark.slow),  # a program of its own to compile
 ])
 def test_reference_agrees_on_fair_curves(preset):
     """curves='fair': the reference's least-distance NNLS + active-set KKT and brentq station
@@ -173,8 +173,8 @@ def test_reference_agrees_on_fair_curves(preset):
     variants also its SAC and waterline solved together (`benchmarks.reference.fair.fair_joint`);
     for `conftest.shallower_patrol_boat`, its flattened sections
     (`benchmarks.reference.sections`, the fair curves' default) too; with
-    ``sections="eq17"``, the patrol boat with 5 % more displacement and less draught, whose
-    curves are solved together to keep Eq. (17)'s stations buildable."""
+    ``sections="eq17"`` (with --slow), the patrol boat with 5 % more displacement and less
+    draught, whose curves are solved together to keep Eq. (17)'s stations buildable."""
     name = preset.split()[-1]
     options = FAIR
     if preset.startswith("shallower"):
