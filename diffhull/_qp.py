@@ -285,12 +285,22 @@ def reduce_to_null_space(H, A, b, G, h):
     return qa[:, :ne], (Z.T @ H @ Z, Z.T @ (H @ c0), Gz, jnp.where(fixed, 1.0, hz)), fixed, (c0, Z)
 
 
+def _scale(c):
+    """The size that `TOL` is relative to: the largest entry of ``c``, at least 1."""
+    return jnp.maximum(1.0, jnp.max(jnp.abs(c)))
+
+
+def _feasible(G, h, c):
+    """Whether ``c`` is finite and meets ``G c ≤ h`` to `TOL` (relative, `_scale`)."""
+    return jnp.all(G @ c <= h + TOL * _scale(c)) & jnp.all(jnp.isfinite(c))
+
+
 def _most_negative(keep, lam):
     """The kept row with the most negative multiplier, and whether it is below ``-TOL``
     (relative to the largest)."""
     lam_kept = jnp.where(keep, lam, jnp.inf)
     worst = jnp.argmin(lam_kept)
-    return worst, lam_kept[worst] < -TOL * jnp.maximum(1.0, jnp.max(jnp.abs(lam)))
+    return worst, lam_kept[worst] < -TOL * _scale(lam)
 
 
 def _active_set(H, A, b, G, h):
@@ -310,7 +320,7 @@ def _active_set(H, A, b, G, h):
     def most_violated(c, keep):
         excess = jnp.where(keep, -jnp.inf, G @ c - h)
         most = jnp.argmax(excess)
-        return most, excess[most] > 1e-12 * jnp.maximum(1.0, jnp.max(jnp.abs(c)))
+        return most, excess[most] > 1e-12 * _scale(c)
 
     def step(carry):
         i, keep, c, lam, p, _ = carry
@@ -340,9 +350,7 @@ def _active_set(H, A, b, G, h):
     start = (0, none, c0, jnp.zeros(m), most, violated & (ACTIVE_STEPS > 0))
     _, keep, *_ = jax.lax.while_loop(lambda carry: carry[-1], step, start)
     c, lam = _kkt(H, A, b, G, h, keep)
-    scale = jnp.maximum(1.0, jnp.max(jnp.abs(c)))
-    feasible = jnp.all(G @ c <= h + TOL * scale) & jnp.all(jnp.isfinite(c))
-    return keep, feasible & ~_most_negative(keep, lam)[1] & (ACTIVE_STEPS > 0)
+    return keep, _feasible(G, h, c) & ~_most_negative(keep, lam)[1] & (ACTIVE_STEPS > 0)
 
 
 def _interior_point_active_set(H, A, b, G, h):
@@ -358,11 +366,9 @@ def _interior_point_active_set(H, A, b, G, h):
     def settle(carry):
         i, keep, _, _ = carry
         c, lam = _kkt(H, A, b, G, h, keep)
-        scale = jnp.maximum(1.0, jnp.max(jnp.abs(c)))
-        feasible = jnp.all(G @ c <= h + TOL * scale) & jnp.all(jnp.isfinite(c))
-        certified = converged & (jnp.max(jnp.abs(c - c_ip)) <= 1e-6 * scale)
+        certified = converged & (jnp.max(jnp.abs(c - c_ip)) <= 1e-6 * _scale(c))
         worst, negative = _most_negative(keep, lam)
-        ok = feasible & (~negative | certified)
+        ok = _feasible(G, h, c) & (~negative | certified)
         drop = jnp.where(i == 0, ~ok & converged, True) & negative & (i < DROPS)
         return i + 1, keep.at[worst].set(keep[worst] & ~drop), ok, drop
 
