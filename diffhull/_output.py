@@ -50,10 +50,12 @@ def report(hull, options, hydro) -> dict:
     a_s, m_s = (float(q) for q in area_and_moment(sac_cp, sac.knots, sac.degree))
     a_w, m_w = (float(q) for q in area_and_moment(wl_cp, wl.knots, wl.degree))
     # the SAC's maximum: the paper's is at its knot t = 0.5; a fair SAC's is the root of its
-    # slope next to the largest value on a grid (bisection to rounding)
+    # slope next to the largest value on a grid
     if sac_cp.shape[0] == 5:
         t_max = 0.5
     else:
+        from scipy.optimize import brentq
+
         grid = np.linspace(0.0, 1.0, 20001)
         i = int(np.argmax(curve_points(sac.knots, sac.degree, sac_cp, grid)[:, 1]))
         lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
@@ -61,11 +63,7 @@ def report(hull, options, hydro) -> dict:
         def slope(t):
             return float(curve_points(sac.knots, sac.degree, sac_cp, t, deriv=1)[1])
 
-        t_max = float(grid[i])
-        if slope(lo) > 0 > slope(hi):
-            for _ in range(60):
-                t_max = 0.5 * (lo + hi)
-                lo, hi = (t_max, hi) if slope(t_max) > 0 else (lo, t_max)
+        t_max = float(brentq(slope, lo, hi, xtol=1e-15)) if slope(lo) > 0 > slope(hi) else float(grid[i])
     curves = {
         "displacement": (float(c.displacement), a_s),
         "lcb": (float(c.lcb), m_s / a_s),
