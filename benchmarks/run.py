@@ -43,23 +43,9 @@ FIELDS = ("displacement", "lcb", "vcb", "awp", "lcf", "bmt", "bml", "kmt", "kml"
 SECTIONS = ("reference", "compile", "gradient", "curves", "resistance", "vmap", "cli", "growth")
 
 
-def _times(fn, repeat):
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        out.append(time.perf_counter() - t)
-    return out
-
-
-def _median(fn, repeat):
-    return statistics.median(_times(fn, repeat))
-
-
-def _per_call(fn, repeat, calls):
-    """The median over ``repeat`` samples of the mean time of ``calls`` calls in a row (for
-    calls of a few milliseconds, which one call at a time times mostly noise)."""
-    jax.block_until_ready(fn())
+def _times(fn, repeat, calls=1):
+    """``repeat`` samples of the mean time of ``calls`` calls in a row (several for calls of
+    a few milliseconds, which one call at a time times mostly noise)."""
     out = []
     for _ in range(repeat):
         t = time.perf_counter()
@@ -67,7 +53,11 @@ def _per_call(fn, repeat, calls):
             r = fn()
         jax.block_until_ready(r)
         out.append((time.perf_counter() - t) / calls)
-    return statistics.median(out)
+    return out
+
+
+def _median(fn, repeat, calls=1):
+    return statistics.median(_times(fn, repeat, calls))
 
 
 def _batch(p, n):
@@ -155,9 +145,10 @@ def bench_curves(p, repeat):
         one = jax.jit(stage).lower(p).compile()
         many = jax.jit(jax.vmap(stage)).lower(batch).compile()
         design = jax.jit(lambda q, o=o: dh.design(q, o, throw=False).surface.control_points).lower(p).compile()
-        out[curves] = {"curves_s": _per_call(lambda: one(p), repeat, 50),
-                       "curves_vmap100_per_design_s": _per_call(lambda: many(batch), repeat, 2) / 100,
-                       "design_s": _per_call(lambda: design(p), repeat, 20)}
+        jax.block_until_ready((one(p), many(batch), design(p)))  # first calls, untimed
+        out[curves] = {"curves_s": _median(lambda: one(p), repeat, 50),
+                       "curves_vmap100_per_design_s": _median(lambda: many(batch), repeat, 2) / 100,
+                       "design_s": _median(lambda: design(p), repeat, 20)}
         r = out[curves]
         print(f"  {curves}: SAC + waterline {1e3 * r['curves_s']:.2f} ms ({1e3 * r['curves_vmap100_per_design_s']:.2f} "
               f"ms per design in a vmap of 100), whole design {1e3 * r['design_s']:.1f} ms", flush=True)
