@@ -90,7 +90,27 @@ def pytest_configure(config):
     SLOW = bool(config.getoption("--slow"))
 
 
+WORKER_GROUPS = {"test_reference.py": "test_fair.py"}
+"""Modules that run on one pytest-xdist worker, after the module they are mapped to:
+tests/test_reference.py designs the fair hulls whose programs tests/test_fair.py compiled."""
+
+HEAVIEST_FIRST = ("test_fair.py", "test_michell.py", "test_sweep.py", "test_fit_loft.py",
+                  "test_robustness.py", "test_hydrostatics.py", "test_hydro_gradients.py",
+                  "test_design.py", "test_closure.py")
+"""The worker groups that take longest (``--durations``), sent to the workers first, so
+that the short ones at the end even out the two workers' loads; the rest follow in
+collection order."""
+
+
 def pytest_collection_modifyitems(config, items):
+    # --dist loadgroup (pyproject.toml): one worker per group, the groups in this order
+    def group(item):
+        return WORKER_GROUPS.get(item.path.name, item.path.name)
+
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(group(item)))
+    rank = {name: i for i, name in enumerate(HEAVIEST_FIRST)}
+    items.sort(key=lambda item: rank.get(group(item), len(rank)))  # stable: modules keep their order
     if config.getoption("--slow"):
         return
     skip = pytest.mark.skip(reason="slow test: run with --slow")
