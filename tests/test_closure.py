@@ -83,10 +83,12 @@ def test_closure_on_randomised_designs(closed_small):
     assert closed >= 2
 
 
-@pytest.mark.parametrize("case", ["converges", "too_few_steps", "nan_input"])
+@pytest.mark.parametrize("case", ["converges", pytest.param("too_few_steps", marks=pytest.mark.slow), "nan_input"])
 def test_eager_closure_equals_the_traced_fixed_point(case, closed_small):
     """`design` called eagerly iterates the closure from Python (`_design_on_host`); under
-    jit it is optimistix's fixed point. Same steps, same stopping rule: same hull."""
+    jit it is optimistix's fixed point. Same steps, same stopping rule: same hull. The case
+    that runs out of steps has a fixed-point program of its own (`closure_max_steps` is
+    static), so it is --slow; the eager run-out case is checked by the test below."""
     p = dh.presets.sailing_ship()
     opts = dataclasses.replace(SMALL, closure_max_steps=2) if case == "too_few_steps" else SMALL
     if case == "nan_input":
@@ -101,6 +103,17 @@ def test_eager_closure_equals_the_traced_fixed_point(case, closed_small):
     if case == "converges":
         dev = np.asarray(surface_deviation(p, dh.hydrostatics(eager)))
         assert np.all(np.abs(dev) <= 1e-9)
+
+
+def test_closure_that_runs_out_of_steps_is_named(closed_small):
+    """Two fixed-point steps do not close the sailing ship: the eager design (the shared
+    programs of `closed_small`'s sizes) has status closure_failed, and with ``throw`` its
+    error names the closure and its option."""
+    p = dh.presets.sailing_ship()
+    opts = dataclasses.replace(SMALL, closure_max_steps=2)
+    assert int(dh.design(p, opts, throw=False).status) == dh.STATUS.closure_failed
+    with pytest.raises(dh.DesignError, match="closure did not converge.*closure_max_steps"):
+        dh.design(p, opts)
 
 
 def test_open_and_closed_designs_share_one_compiled_design(closed_small):

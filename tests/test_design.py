@@ -28,7 +28,9 @@ def _leaves_and_names(params):
 @pytest.mark.parametrize("preset", ["sailing_ship", pytest.param("patrol_boat", marks=pytest.mark.slow)])
 def test_grad_matches_central_differences_for_every_float_parameter(preset):
     params = getattr(dh.presets, preset)()
-    f = jax.jit(lambda p: _scalar(dh.design(p, OPTS)))
+    def f(p):  # the eager design: the compiled design program the other tests here share
+        return _scalar(dh.design(p, OPTS, throw=False))
+
     g = jax.jit(jax.grad(lambda p: _scalar(dh.design(p, OPTS))))(params)
     leaves, treedef, paths = _leaves_and_names(params)
     gl = jax.tree_util.tree_leaves(g)

@@ -139,9 +139,13 @@ def _directional(opts, mode: str) -> None:
             assert abs(g.sum() - np.dot(w, fd)) <= 1e-5 * np.sum(np.abs(g))  # relative to the terms' size
 
 
+@pytest.mark.slow
 def test_directional_derivatives_match_finite_differences():
     """The open design, forward mode, every hydrostatics field (the full Jacobians, both
-    modes, are --slow above)."""
+    modes, are --slow above). --slow: the default suite's closure test below runs the open
+    design's forward mode inside the fixed point's implicit derivative and checks the 13
+    fields that closure does not hold fixed, and tests/test_design.py checks its reverse
+    mode w.r.t. every float parameter."""
     _directional(dh.DesignOptions(**SMALL), "fwd")
 
 

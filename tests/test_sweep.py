@@ -58,9 +58,9 @@ def test_sweep_objective_with_checks_survives_failed_designs():
     assert res.status[0] == 0 and res.status[4] == 0
     assert np.all(np.isnan(res.objective[[1, 2, 3]]))
     np.testing.assert_allclose(res.objective[[0, 4]], res.hydrostatics.wetted_area[[0, 4]], rtol=1e-14)
-    # real errors still raise: a successful design (9.50) past the objective's limit
-    assert dh.sweep(dh.batch(base, lcb=[9.47, 9.50]), chunk_size=CHUNK, hydrostatics=False,
-                    progress=False).status.tolist() == [0, 0]
+    # real errors still raise: a successful design (9.50) past the objective's limit (the
+    # plain sweep's program of the test above)
+    assert dh.sweep(dh.batch(base, lcb=[9.47, 9.50]), chunk_size=CHUNK, progress=False).status.tolist() == [0, 0]
     with pytest.raises(eqx.EquinoxRuntimeError, match="strict objective"):
         dh.sweep(dh.batch(base, lcb=[9.47, 9.50]), objective=_strict, chunk_size=CHUNK, progress=False)
 
