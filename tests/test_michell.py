@@ -22,6 +22,18 @@ def speed(fn, length=L):
     return np.asarray(fn) * math.sqrt(G * length)
 
 
+_high_curve = jax.jit(
+    lambda surface, speeds, draught: dh.resistance.michell_curve(surface, speeds, draught=draught, accuracy="high"),
+    compiler_options={"xla_backend_optimization_level": 2})
+
+
+def high_resistance(surface, speeds, draught=None) -> np.ndarray:
+    """R_w by `michell_curve` with ``accuracy="high"``, the reference quadrature of the tests
+    below, compiled at XLA's usual optimisation level rather than at the suite's level 0
+    (tests/conftest.py): its many nodes run about 3× faster so, for the same compile time."""
+    return np.asarray(_high_curve(surface, jnp.asarray(speeds), draught).resistance)
+
+
 # ---------------------------------------------------------------------------------------
 # Independent reference: Y = (B/2)(1 − ξ²)(1 − ζ²/T²), ξ = 2x/L − 1, ζ ∈ [−T, 0].
 # P + iQ = ∬ Y_x e^{k₀λ²ζ + ik₀λx} dx dζ factorises into closed forms:
@@ -82,8 +94,7 @@ def wigley_scipy():
 
 def test_wigley_matches_independent_closed_form_quadrature(wigley, wigley_scipy):
     fns, ref = wigley_scipy
-    curve = dh.resistance.michell_curve(wigley, speed(fns), draught=T, accuracy="high")
-    rel = np.asarray(curve.resistance) / ref - 1
+    rel = high_resistance(wigley, speed(fns), T) / ref - 1
     # measured max |rel| 7.7e-9 (Fn 0.1-2.0); the residual is the lambda tail model
     assert np.max(np.abs(rel)) < 2e-8, dict(zip(fns, rel))
 
@@ -99,7 +110,7 @@ def test_wigley_default_accuracy_against_independent_quadrature(wigley, wigley_s
 def test_default_within_1e_5_of_high_on_the_wigley_curve(wigley):
     """The default quadrature's accuracy on the 21-speed Wigley curve of benchmarks/."""
     fns = np.linspace(0.2, 1.0, 21)
-    high = dh.resistance.michell_curve(wigley, speed(fns), draught=T, accuracy="high").resistance
+    high = high_resistance(wigley, speed(fns), T)
     default = dh.resistance.michell_curve(wigley, speed(fns), draught=T).resistance
     assert np.max(np.abs(np.asarray(default) / np.asarray(high) - 1)) < 1e-5  # measured 2.4e-6
 
@@ -109,7 +120,7 @@ def test_default_within_1e_4_of_high_on_the_presets(preset_hull):
     cp = preset_hull.surface.control_points
     length = float(cp[0, -1, 0] - cp[0, 0, 0])
     us = speed(np.array([0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]), length)
-    high = dh.resistance.michell_curve(preset_hull, us, accuracy="high").resistance
+    high = high_resistance(preset_hull, us)
     default = dh.resistance.michell_curve(preset_hull, us).resistance
     rel = np.asarray(default) / np.asarray(high) - 1
     assert np.max(np.abs(rel)) < 1e-4, rel  # measured 1.6e-5 (patrol boat), 5.8e-5 (sailing ship)
@@ -474,7 +485,7 @@ def test_multispan_hull_cut_inside_a_span_matches_independent_quadrature():
     fns = [0.25, 0.4, 0.7]
     us = speed(np.array(fns), MS_L)
     ref = np.array([multispan_rw_scipy(u) for u in us])
-    high = np.asarray(dh.resistance.michell_curve(surface, us, draught=MS_T, accuracy="high").resistance)
+    high = high_resistance(surface, us, MS_T)
     rel = high / ref - 1
     # measured 2.5e-10, -2.1e-9, -6.5e-9: the residual is our λ tail model, as for Wigley
     assert np.max(np.abs(rel)) < 3e-8, dict(zip(fns, rel))
