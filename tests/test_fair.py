@@ -280,53 +280,52 @@ def _design_ordinates(p, values):
     return np.asarray(_ordinates(hull.sac, hull.waterline))
 
 
-_ordinates_jacobian = jax.jit(
-    lambda p, v: jax.jacfwd(lambda w: _ordinates(*solve_curves(_with(p, w), FAIR)))(v))
-"""Module level, with the hull an argument: one compiled program serves a preset and its
-fuller variant (same shapes)."""
+def _curves_and_jacobian(p, v):
+    """``(d ordinates/d v, (SAC control points, waterline control points))`` of the fair
+    curves of ``p`` with the `SCALARS` set to ``v``, by one jacfwd."""
+    def ordinates(w):
+        sac, wl = solve_curves(_with(p, w), FAIR)
+        return _ordinates(sac, wl), (sac.control_points, wl.control_points)
+
+    return jax.jacfwd(ordinates, has_aux=True)(v)
 
 
-@pytest.mark.parametrize("label", ["patrol_boat", "fuller patrol_boat", pytest.param("sailing_ship", marks=_SLOW),
-                                   pytest.param("fuller sailing_ship", marks=_SLOW)])
-def test_fair_curve_gradients_match_central_differences(label):
-    """d(SAC and waterline ordinates)/d(every Table 1 scalar) by forward mode against central
-    differences, 1e-6 relative to the derivative's size, where the SAC and waterline are
-    solved in turn (a preset) and together (its fuller variant). The default suite takes
-    the patrol boat, whose deadrise enters the station bounds (the sailing ship has none);
-    the sailing ship, with programs of its own to compile, runs with --slow. One jacfwd
-    call: the fair curves' derivative rule (`one_design_at_a_time`) forms their whole
-    Jacobian for any tangent, so a jvp per parameter would form it once per parameter."""
-    p = _preset(label)
-    v0 = jnp.asarray([float(getattr(p, n)) for n in SCALARS])
-    jac = np.asarray(_ordinates_jacobian(p, v0))
-    for j, name in enumerate(SCALARS):
-        h = 1e-6 * max(1.0, abs(float(v0[j])))
-        e = jnp.zeros_like(v0).at[j].set(h)
-        fd = (_design_ordinates(p, v0 + e) - _design_ordinates(p, v0 - e)) / (2 * h)
-        scale = max(np.max(np.abs(fd)), 1e-3)
-        assert np.max(np.abs(jac[:, j] - fd)) < 1e-6 * scale + 1e-7, name
+_batched_curves_and_jacobians = jax.jit(jax.vmap(_curves_and_jacobian))
+"""Module level: one compiled program per preset's parameter structure."""
 
 
-def test_fair_vmap_equals_loop_and_calls_no_batched_lapack():
-    """The vmapped fair curves (the SAC, the waterline for it, and both solved together under
-    lax.cond) equal a loop. jaxlib's batched LAPACK kernels can deadlock XLA:CPU's thread
-    pool, so the vmapped program, which solves one design at a time, calls LAPACK only
-    unbatched."""
-    base = dh.presets.sailing_ship()
-    rng = np.random.default_rng(3)
-    draws = [dataclasses.replace(base, displacement=float(base.displacement) * f, lcb=float(base.lcb) * g)
-             for f, g in rng.uniform(0.97, 1.03, (3, 2))]
-    batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *draws)
-    batched = jax.jit(jax.vmap(lambda q: solve_curves(q, FAIR)))
-    text = batched.lower(batch).as_text()
-    calls = [line for line in text.splitlines() if "custom_call" in line]
+@pytest.mark.parametrize("name", ["patrol_boat", pytest.param("sailing_ship", marks=_SLOW)])
+def test_fair_vmap_equals_loop_and_its_derivatives_match_central_differences(name):
+    """One program, a vmap over a preset and its fuller variant of the fair curves and their
+    forward-mode Jacobian, where the SAC and waterline are solved in turn (the preset) and
+    together (its variant, under lax.cond):
+    - jaxlib's batched LAPACK kernels can deadlock XLA:CPU's thread pool, so the program,
+      which solves one design at a time, calls LAPACK only unbatched;
+    - the curves equal each design's own (vmap equals a loop);
+    - d(SAC and waterline ordinates)/d(every Table 1 scalar) matches central differences of
+      the designs, 1e-6 relative to the derivative's size. One jacfwd: the fair curves'
+      derivative rule (`one_design_at_a_time`) forms their whole Jacobian for any tangent.
+    The default suite takes the patrol boat, whose deadrise enters the station bounds (the
+    sailing ship has none); the sailing ship, with programs of its own to compile, runs
+    with --slow."""
+    designs = [_preset(name), _preset(f"fuller {name}")]
+    values = jnp.stack([jnp.asarray([float(getattr(p, n)) for n in SCALARS]) for p in designs])
+    batch = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *designs)
+    lowered = _batched_curves_and_jacobians.lower(batch, values)
+    calls = [line for line in lowered.as_text().splitlines() if "custom_call" in line]
     assert calls and all("lapack" in line and 'num_batch_dims = "0"' in line for line in calls)
-    sac_b, wl_b = batched(batch)
-    for i, d in enumerate(draws):
-        hull = _hull(d)
-        sac, wl = hull.sac, hull.waterline
-        np.testing.assert_allclose(np.asarray(sac_b.control_points[i]), np.asarray(sac.control_points), atol=1e-12)
-        np.testing.assert_allclose(np.asarray(wl_b.control_points[i]), np.asarray(wl.control_points), atol=1e-12)
+    jacobians, (sac_b, wl_b) = _batched_curves_and_jacobians(batch, values)
+    for i, p in enumerate(designs):
+        hull = _hull(p)
+        np.testing.assert_allclose(np.asarray(sac_b[i]), np.asarray(hull.sac.control_points), atol=1e-12)
+        np.testing.assert_allclose(np.asarray(wl_b[i]), np.asarray(hull.waterline.control_points), atol=1e-12)
+        jac, v0 = np.asarray(jacobians[i]), values[i]
+        for j, scalar in enumerate(SCALARS):
+            h = 1e-6 * max(1.0, abs(float(v0[j])))
+            e = jnp.zeros_like(v0).at[j].set(h)
+            fd = (_design_ordinates(p, v0 + e) - _design_ordinates(p, v0 - e)) / (2 * h)
+            scale = max(np.max(np.abs(fd)), 1e-3)
+            assert np.max(np.abs(jac[:, j] - fd)) < 1e-6 * scale + 1e-7, (i, scalar)
 
 
 def test_fair_widens_the_design_space():
