@@ -1,6 +1,7 @@
 """Sweeps: chunked, sharded, failures masked; designs of experiments."""
 
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -111,27 +112,23 @@ def test_sweep_gradient_equals_jax_grad_of_one_design():
 
 
 def test_sweep_shards_across_devices():
+    """A sweep sharded over four CPU devices (a new process) equals this process's sweep on
+    one device (the plain sweep's program of the tests above), and its chunks come back
+    sharded over all four."""
     script = textwrap.dedent("""
-        import dataclasses, jax, jax.numpy as jnp, numpy as np
+        import json, jax, jax.numpy as jnp, numpy as np
         import diffhull as dh
         from diffhull._sweep import _chunk_fn
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
         assert len(jax.devices()) == 4, jax.devices()
-        base = dh.presets.sailing_ship()
-        batch = dh.batch(base, lcb=jnp.linspace(9.44, 9.50, 6))
-        # small static sizes: this only checks the sharding, and compiles in a subprocess
-        opts = dh.DesignOptions(n_stations=5, n_ctrl=5, n_samples_under=8, n_samples_above=4,
-                                projection_steps=1, tolerance=1.0)
-        sharded = dh.sweep(batch, opts, hydrostatics=False, chunk_size=4, progress=False)
-        single = dh.sweep(batch, opts, hydrostatics=False, chunk_size=4, progress=False,
-                          devices=jax.devices()[:1])
-        np.testing.assert_array_equal(sharded.status, single.status)
-        np.testing.assert_allclose(sharded.max_fit_distance, single.max_fit_distance, rtol=1e-12)
+        batch = dh.batch(dh.presets.sailing_ship(), lcb=jnp.linspace(9.44, 9.50, 6))
+        sharded = dh.sweep(batch, hydrostatics=False, chunk_size=4, progress=False)
         sh = NamedSharding(Mesh(np.array(jax.devices()), ("design",)), PartitionSpec("design"))
         chunk = jax.device_put(jax.tree_util.tree_map(lambda x: x[:4], batch), sh)
-        out = _chunk_fn(opts, False, None, False)(chunk)
+        out = _chunk_fn(dh.DesignOptions(), False, None, False)(chunk)
         assert len(out["status"].sharding.device_set) == 4
-        print("SHARDED-OK", sharded.status.tolist())
+        print("SHARDED " + json.dumps({"status": sharded.status.tolist(),
+                                       "max_fit_distance": sharded.max_fit_distance.tolist()}))
     """)
     # the suite's XLA flags (conftest: optimisation level 0) and four CPU devices
     flags = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
@@ -140,7 +137,12 @@ def test_sweep_shards_across_devices():
     env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
     proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "SHARDED-OK [0, 0, 0, 0, 0, 0]" in proc.stdout
+    line = next(line for line in proc.stdout.splitlines() if line.startswith("SHARDED "))
+    sharded = json.loads(line.removeprefix("SHARDED "))
+    single = dh.sweep(dh.batch(dh.presets.sailing_ship(), lcb=jnp.linspace(9.44, 9.50, 6)),
+                      chunk_size=CHUNK, progress=False)
+    assert sharded["status"] == single.status.tolist() and 0 in sharded["status"]
+    np.testing.assert_allclose(sharded["max_fit_distance"], single.max_fit_distance, rtol=1e-12)
 
 
 @pytest.mark.parametrize("method", ["sobol", "lhs"])
