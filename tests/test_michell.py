@@ -30,7 +30,8 @@ _high_curve = jax.jit(
 def high_resistance(surface, speeds, draught=None) -> np.ndarray:
     """R_w by `michell_curve` with ``accuracy="high"``, the reference quadrature of the tests
     below, compiled at XLA's usual optimisation level rather than at the suite's level 0
-    (tests/conftest.py): its many nodes run about 3× faster so, for the same compile time."""
+    (tests/conftest.py): its many nodes run about 3× faster so, and the patrol boat's nine
+    speeds take 6–8 s to compile and run instead of 12 s."""
     return np.asarray(_high_curve(surface, jnp.asarray(speeds), draught).resistance)
 
 
