@@ -314,8 +314,12 @@ def _active_set(H, A, b, G, h):
     steps.) Stops unverified at `ACTIVE_STEPS` steps, at n − ne kept rows, or where no
     step exists (infeasible, or rows that depend on the kept ones); verified means
     `_kkt`'s solution for the kept set is feasible to `TOL` with multipliers ≥ ``-TOL``
-    (relative), as in `solve_qp`. Returns ``(keep, verified)``."""
+    (relative), as in `solve_qp`. The steps run on gradient-stopped data; that solution is
+    `_kkt`'s of the data given, so it is `solve_qp`'s differentiable one. Returns ``(keep,
+    verified, c)``."""
     n, ne, m = H.shape[0], A.shape[0], G.shape[0]
+    data = (H, A, b, G, h)
+    H, A, b, G, h = (jax.lax.stop_gradient(x) for x in data)
 
     def most_violated(c, keep):
         excess = jnp.where(keep, -jnp.inf, G @ c - h)
@@ -349,8 +353,9 @@ def _active_set(H, A, b, G, h):
     most, violated = most_violated(c0, none)
     start = (0, none, c0, jnp.zeros(m), most, violated & (ACTIVE_STEPS > 0))
     _, keep, *_ = jax.lax.while_loop(lambda carry: carry[-1], step, start)
-    c, lam = _kkt(H, A, b, G, h, keep)
-    return keep, _feasible(G, h, c) & ~_most_negative(keep, lam)[1] & (ACTIVE_STEPS > 0)
+    c, lam = _kkt(*data, keep)
+    c_held, lam_held = jax.lax.stop_gradient(c), jax.lax.stop_gradient(lam)
+    return keep, _feasible(G, h, c_held) & ~_most_negative(keep, lam_held)[1] & (ACTIVE_STEPS > 0), c
 
 
 def _interior_point_active_set(H, A, b, G, h):
@@ -391,9 +396,12 @@ def solve_qp(qp: QP) -> tuple[Float[Array, " n"], Bool[Array, ""], Float[Array, 
     multipliers are not all ≥ 0, the converged interior point's multipliers certify the
     same point), ½cᵀHc, and whether the interior point's multipliers prove the constraints
     infeasible (`_infeasible`; then so is every QP with these rows and more)."""
-    data = tuple(jax.lax.stop_gradient(m) for m in (qp.H, qp.A, qp.b, qp.G, qp.h))
-    keep, verified = _active_set(*data)
-    keep, ok, infeasible = jax.lax.cond(verified, lambda *_: (keep, verified, jnp.asarray(False)),
-                                        lambda *d: _interior_point_active_set(*d), *data)
-    c = _kkt(qp.H, qp.A, qp.b, qp.G, qp.h, keep)[0]
+    data = (qp.H, qp.A, qp.b, qp.G, qp.h)
+    _, verified, c_dual = _active_set(*data)
+
+    def interior_point():
+        keep, ok, infeasible = _interior_point_active_set(*(jax.lax.stop_gradient(x) for x in data))
+        return _kkt(*data, keep)[0], ok, infeasible
+
+    c, ok, infeasible = jax.lax.cond(verified, lambda: (c_dual, verified, jnp.asarray(False)), interior_point)
     return c, ok, 0.5 * c @ (qp.H @ c), infeasible

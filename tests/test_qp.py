@@ -196,7 +196,7 @@ def test_dual_active_set_steps_find_the_optimum_or_hand_over(monkeypatch):
         ref = _slsqp(*prob)
         refs.append(ref)
         actives.append(int(np.sum(prob[3] @ ref > prob[4] - 1e-7)))
-        keep, ok = steps(*(jnp.asarray(a) for a in prob))
+        keep, ok, _ = steps(*(jnp.asarray(a) for a in prob))
         if bool(ok):
             verified += 1
             c = np.asarray(_qp._kkt(*(jnp.asarray(a) for a in prob), keep)[0])
